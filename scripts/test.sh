@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Runs every test of emg-ankle (unit and integration, real processes over loopback DDS) and ends
+# with pytest's summary. Extra arguments go to pytest (e.g. scripts/test.sh -k model -x).
+set -uo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$ROOT"
+if [ ! -f install/setup.bash ]; then
+  echo "test.sh: the workspace is not built: run scripts/setup.sh first" >&2
+  exit 1
+fi
+# shellcheck source=env.sh
+source scripts/env.sh
+# Network rule: loopback-only discovery, and a ROS domain base of this run's own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+unset ROS_STATIC_PEERS
+export EMG_ANKLE_TEST_DOMAIN_BASE=$(( $$ % 50 ))
+exec python -m pytest test "$@"

@@ -1,0 +1,1 @@
+"""EMG-driven musculoskeletal ankle controller (Shah, Fleming, Nalam, Huang)."""

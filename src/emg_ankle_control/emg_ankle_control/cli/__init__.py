@@ -1,0 +1,1 @@
+"""Command-line tools: predict, fit, evaluate, bag tools, closed-loop run."""

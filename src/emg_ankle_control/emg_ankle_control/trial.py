@@ -1,0 +1,57 @@
+"""A recorded trial as the offline tools see it, in SI units and the clinical angle convention.
+
+Every reader (CSV, OpenSim ``.sto``/``.mot``, rosbag2) returns a ``Trial``; ``predict``, ``fit``
+and ``evaluate`` only see ``Trial`` objects.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial on one uniform time base.
+
+    Attributes
+    ----------
+    name : str
+        Short name (file stem, or bag name).
+    time : ndarray, shape (n,)
+        Sample times, s, strictly increasing, uniform.
+    emg_ta, emg_gas : ndarray, shape (n,)
+        Tibialis anterior (dorsiflexor) and medial gastrocnemius (plantarflexor) EMG: raw EMG in V
+        when ``is_envelope`` is False, MVC-normalised envelopes (dimensionless) when True.
+    ankle_angle : ndarray, shape (n,)
+        Clinical ankle angle, rad: 0 = foot perpendicular to shank, + dorsiflexion.
+    is_envelope : bool
+        Whether the EMG columns are already processed envelopes.
+    ankle_torque : ndarray or None
+        Reference (inverse-dynamics / intact-side) ankle torque, N*m, + dorsiflexion.
+    grf_vertical : ndarray or None
+        Vertical ground reaction force of the same foot, N, + upwards.
+    task : str or None
+        ``walking``, ``sit_to_stand``, ``standing_on_toes``, ``squatting``, ``seated`` or None.
+    synthetic : bool
+        True for trials made by the project's virtual-subject generator.
+    """
+
+    name: str
+    time: np.ndarray
+    emg_ta: np.ndarray
+    emg_gas: np.ndarray
+    ankle_angle: np.ndarray
+    is_envelope: bool
+    ankle_torque: np.ndarray | None = None
+    grf_vertical: np.ndarray | None = None
+    task: str | None = None
+    synthetic: bool = False
+
+    @property
+    def sample_rate(self) -> float:
+        """Samples per second (Hz), from the uniform time base."""
+        return float((len(self.time) - 1) / (self.time[-1] - self.time[0]))
+
+    def __len__(self) -> int:
+        return len(self.time)

@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.8)
+project(emg_ankle_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/EmgSamples.msg"
+  "msg/MuscleActivation.msg"
+  "msg/MuscleState.msg"
+  "msg/MskState.msg"
+  "msg/AnkleTorque.msg"
+  "msg/ProsthesisState.msg"
+  "srv/CalibrateMvc.srv"
+  "srv/SetEnabled.srv"
+  DEPENDENCIES std_msgs builtin_interfaces
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

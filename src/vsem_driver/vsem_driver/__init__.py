@@ -1,0 +1,1 @@
+"""VSeM ankle prosthesis CAN driver, safety layer and simulated device."""

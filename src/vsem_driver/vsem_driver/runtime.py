@@ -1,0 +1,77 @@
+"""The process runtime shared by every node of the project: executor choice and main loop.
+
+The executor is chosen here, once, for all nodes. In the wheel build of rclpy (Jazzy, PyPI)
+``MultiThreadedExecutor`` starves subscriptions and ``EventsExecutor.spin()`` cannot be
+interrupted by a signal; ``SingleThreadedExecutor`` works, and ``EventsExecutor`` driven by
+``spin_once(timeout)`` works and has the lowest latency (measured here: bare 4-process chain at
+1 kHz, p99 about 2-3 ms events vs 14 ms single-threaded; ``scripts/bench.sh`` repeats it). So the
+default is the events executor driven by ``spin_once``; ``EMG_ANKLE_EXECUTOR=single`` selects the
+single-threaded executor (for a comparison, or an rclpy without the experimental executor).
+
+This module lives in ``vsem_driver`` because both packages need it and ``emg_ankle_control``
+already depends on ``vsem_driver`` (the driver must not depend on the model).
+"""
+from __future__ import annotations
+
+import os
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+SPIN_TIMEOUT_S = 0.05
+EXECUTOR_ENV = 'EMG_ANKLE_EXECUTOR'
+
+
+class NodeConfigurationError(Exception):
+    """A node refused its parameters; the message names the parameter, value and allowed range."""
+
+
+def make_executor(context=None):
+    """Return the executor every node of the project uses (see module docstring)."""
+    choice = os.environ.get(EXECUTOR_ENV, 'events')
+    if choice == 'single':
+        return SingleThreadedExecutor(context=context)
+    if choice != 'events':
+        raise NodeConfigurationError(
+            f'{EXECUTOR_ENV}={choice!r} is not allowed: use "events" or "single"')
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
+def spin_until_shutdown(node: Node, executor=None) -> None:
+    """Spin ``node`` with ``spin_once(timeout)`` until the context shuts down (signal or API)."""
+    executor = executor or make_executor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def run_node(factory: Callable[[], Node], args=None) -> int:
+    """``main()`` of every node: init, build, spin, and stop cleanly on Ctrl-C / SIGTERM.
+
+    A ``NodeConfigurationError`` raised while building the node is printed as one line on
+    stderr (no traceback) and the process exits with status 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        spin_until_shutdown(node)
+    except NodeConfigurationError as error:
+        print(f'error: {error}', file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

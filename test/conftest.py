@@ -1,0 +1,33 @@
+"""Shared fixtures of the test suite.
+
+Every ROS process a test starts runs with loopback-only discovery and a ROS domain of its own
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_DOMAIN_ID`` distinct per test), whatever
+the calling shell says. See ``rosgraph.py`` for the process helpers.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+TEST_DIR = Path(__file__).resolve().parent
+sys.path.insert(0, str(TEST_DIR))
+
+# Forced for this process (in-test rclpy participants) and inherited by every child process.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_STATIC_PEERS', None)
+os.environ.setdefault('PYTHONUNBUFFERED', '1')
+
+from rosgraph import RosGraph, next_domain_id  # noqa: E402
+
+
+@pytest.fixture
+def ros_graph(tmp_path):
+    """A RosGraph on a fresh ROS domain; every process it started is stopped afterwards."""
+    graph = RosGraph(domain_id=next_domain_id(), log_dir=tmp_path / 'logs')
+    try:
+        yield graph
+    finally:
+        graph.close()

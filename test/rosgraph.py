@@ -1,0 +1,146 @@
+"""Helpers to run real ROS 2 node processes from their installed executables in tests.
+
+``RosGraph`` starts ``install/<pkg>/lib/<pkg>/<exe>`` (what ``ros2 run`` runs) with a domain of
+its own and loopback-only discovery, keeps each process's output in a log file, fails the test
+when a process dies unexpectedly, and stops every process (SIGINT, then SIGKILL) at the end.
+``RosGraph.node()`` gives an in-test rclpy node on the same domain to publish, subscribe and call
+services; ``spin_until`` spins it until a condition holds or a deadline passes.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = Path(os.environ.get('EMG_ANKLE_INSTALL', ROOT / 'install'))
+CONFIG = ROOT / 'config'
+
+# Domain ids 1..100 (Fast DDS ports stay valid there); a run-wide base from scripts/test.sh keeps
+# concurrent test runs apart, the counter keeps the tests of one run apart.
+_BASE = int(os.environ.get('EMG_ANKLE_TEST_DOMAIN_BASE', os.getpid() % 50))
+_COUNTER = itertools.count()
+
+
+def next_domain_id() -> int:
+    return 1 + (_BASE + next(_COUNTER)) % 100
+
+
+def executable(package: str, name: str) -> Path:
+    path = INSTALL / package / 'lib' / package / name
+    if not path.exists():
+        raise FileNotFoundError(f'{path} is not installed: run scripts/setup.sh first')
+    return path
+
+
+class ProcessDied(AssertionError):
+    pass
+
+
+class RosGraph:
+    def __init__(self, domain_id: int, log_dir: Path):
+        self.domain_id = domain_id
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ)
+        self.env['ROS_DOMAIN_ID'] = str(domain_id)
+        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.env['PYTHONUNBUFFERED'] = '1'
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._context = None
+        self._nodes = []
+
+    # -- processes -------------------------------------------------------------------------
+    def start(self, package: str, exe: str, *args: str, name: str | None = None,
+              extra_env: dict | None = None) -> subprocess.Popen:
+        """Start an installed executable; ``args`` are passed as they are (e.g. --ros-args ...)."""
+        name = name or exe
+        env = dict(self.env, **(extra_env or {}))
+        log = open(self.log_dir / f'{name}.log', 'w')
+        proc = subprocess.Popen([str(executable(package, exe)), *args], env=env, stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        proc.log_path = self.log_dir / f'{name}.log'
+        self.processes[name] = proc
+        return proc
+
+    def run(self, package: str, exe: str, *args: str, timeout: float = 120.0,
+            extra_env: dict | None = None) -> subprocess.CompletedProcess:
+        """Run an installed executable to completion (a CLI tool or a node expected to exit)."""
+        env = dict(self.env, **(extra_env or {}))
+        return subprocess.run([str(executable(package, exe)), *args], env=env,
+                              capture_output=True, text=True, timeout=timeout)
+
+    def log(self, name: str) -> str:
+        return Path(self.processes[name].log_path).read_text(errors='replace')
+
+    def check_alive(self, *names: str) -> None:
+        for name in names or tuple(self.processes):
+            proc = self.processes[name]
+            if proc.poll() is not None:
+                raise ProcessDied(f'{name} exited with {proc.returncode}:\n{self.log(name)[-3000:]}')
+
+    def stop(self, name: str, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig`` to a process and wait for it; SIGKILL after ``timeout``. Returns its status."""
+        proc = self.processes[name]
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=5)
+        return proc.returncode
+
+    def kill(self, name: str) -> None:
+        self.stop(name, signal.SIGKILL)
+
+    # -- in-test rclpy participant ---------------------------------------------------------
+    def node(self, name: str = 'test_probe'):
+        """An rclpy node on this graph's domain, in this test process (own Context)."""
+        import rclpy
+        from rclpy.context import Context
+        if self._context is None:
+            self._context = Context()
+            rclpy.init(context=self._context, domain_id=self.domain_id)
+            from rclpy.executors import SingleThreadedExecutor
+            self._executor = SingleThreadedExecutor(context=self._context)
+        node = rclpy.create_node(name, context=self._context)
+        self._executor.add_node(node)
+        self._nodes.append(node)
+        return node
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float,
+                   check: tuple[str, ...] | None = None) -> bool:
+        """Spin the in-test nodes until ``condition()`` is true or ``timeout`` s pass.
+
+        Processes named in ``check`` (all by default) must stay alive meanwhile.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            if self._context is not None:
+                self._executor.spin_once(timeout_sec=0.01)
+            else:
+                time.sleep(0.01)
+            self.check_alive(*(check if check is not None else ()))
+        return condition()
+
+    def spin_for(self, seconds: float, check: tuple[str, ...] | None = None) -> None:
+        self.spin_until(lambda: False, seconds, check=check)
+
+    def close(self) -> None:
+        for name in list(self.processes):
+            self.stop(name)
+        for node in self._nodes:
+            node.destroy_node()
+        if self._context is not None:
+            self._executor.shutdown()
+            self._context.try_shutdown()
