@@ -68,7 +68,7 @@ step "$CURRENT"
 (
   export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
   export PATH="$VENV/bin:$PATH"
-  "$VENV/bin/colcon" build --base-paths src --event-handlers console_direct- \
+  "$VENV/bin/colcon" build --symlink-install --base-paths src --event-handlers console_direct- \
     --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF
 ) > "$ROOT/log/colcon-build.txt" 2>&1 || { tail -40 "$ROOT/log/colcon-build.txt" >&2; fail "colcon build failed (full log: log/colcon-build.txt)"; }
 
