@@ -14,4 +14,5 @@ source scripts/env.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 unset ROS_STATIC_PEERS
 export EMG_ANKLE_TEST_DOMAIN_BASE=$(( $$ % 50 ))
-exec python -m pytest test "$@"
+if [ $# -eq 0 ]; then set -- test; fi
+exec python -m pytest "$@"

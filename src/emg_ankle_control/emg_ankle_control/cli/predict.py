@@ -1,0 +1,111 @@
+"""``predict``: run the musculoskeletal model over a recorded trial and write the prediction CSV.
+
+    predict INPUT [--params FILE.yaml] --output OUT.csv [--envelope | --raw-emg]
+            [--columns field=column,...] [--debug]
+
+INPUT is a CSV file, an OpenSim ``.sto``/``.mot`` file or directory, or a rosbag2 bag
+(``trial_io.load_trial``). The output has ``time``, the ankle angle and velocity used, the
+envelopes and activations, ``torque`` (N*m, + dorsiflexion), the two terms of eq. 12 and every
+muscle-state field of both muscles (``dorsiflexor_fibre_length``, ...).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..model import MskParameters, load_yaml, predict_batch
+from ..model.msk import MskResult, MuscleState
+from ..model.parameters import MUSCLES
+from ..trial import Trial
+from ..trial_io import load_trial, parse_columns
+
+ROOT_ENV = 'EMG_ANKLE_ROOT'
+DEFAULT_PARAMS = Path('config') / 'msk_params.yaml'
+
+
+def default_params_path() -> Path:
+    """``$EMG_ANKLE_ROOT/config/msk_params.yaml``, or ValueError when the variable is unset."""
+    root = os.environ.get(ROOT_ENV)
+    if not root:
+        raise ValueError(f'--params not given and {ROOT_ENV} is not set (source scripts/env.sh)')
+    return Path(root) / DEFAULT_PARAMS
+
+
+def prediction_table(trial: Trial, result: MskResult) -> dict[str, np.ndarray]:
+    """Output columns, in order, of a prediction of ``trial``."""
+    columns = {
+        'time': trial.time,
+        'ankle_angle': trial.ankle_angle,
+        'ankle_velocity': result.ankle_velocity,
+        'envelope_ta': result.envelope_dorsiflexor,
+        'envelope_gas': result.envelope_plantarflexor,
+        'activation_ta': result.activation_dorsiflexor,
+        'activation_gas': result.activation_plantarflexor,
+        'torque': result.torque,
+    }
+    for muscle in MUSCLES:
+        state: MuscleState = getattr(result, muscle)
+        for field in dataclasses.fields(MuscleState):
+            columns[f'{muscle}_{field.name}'] = getattr(state, field.name)
+    return columns
+
+
+def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """Write equal-length columns as a CSV with a header row (17 significant digits)."""
+    table = np.column_stack(list(columns.values()))
+    np.savetxt(path, table, delimiter=',', header=','.join(columns), comments='', fmt='%.17g')
+
+
+def predict(input_path: Path, params_path: Path, output: Path, *, envelope: bool | None,
+            columns: dict[str, str] | None) -> int:
+    """Do the work of ``predict``; returns the exit code. Raises ValueError on bad input."""
+    params: MskParameters = load_yaml(params_path)
+    trial = load_trial(input_path, envelope=envelope, columns=columns)
+    result = predict_batch(params, trial.sample_rate, trial.emg_ta, trial.emg_gas,
+                           trial.ankle_angle, envelope=trial.is_envelope)
+    write_csv(output, prediction_table(trial, result))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='predict', description='Predict the ankle torque of a trial with the EMG-driven '
+        'musculoskeletal model (Shah et al.).')
+    parser.add_argument('input', type=Path, help='CSV, OpenSim .sto/.mot file or directory, or '
+                        'rosbag2 bag')
+    parser.add_argument('--params', type=Path, help='ROS 2 parameter YAML (default: '
+                        f'${ROOT_ENV}/{DEFAULT_PARAMS})')
+    parser.add_argument('--output', '-o', type=Path, required=True, help='output CSV file')
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
+                      help='the EMG columns are MVC-normalised envelopes')
+    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
+                      help='the EMG columns are raw EMG in V')
+    parser.add_argument('--columns', default='',
+                        help='trial field=column name overrides, e.g. emg_ta=TA,ankle_angle=angle')
+    parser.add_argument('--debug', action='store_true', help='show tracebacks')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` and run :func:`predict`; on bad input print ``error: ...``, return 2."""
+    args = build_parser().parse_args(argv)
+    try:
+        params = args.params if args.params is not None else default_params_path()
+        return predict(args.input, params, args.output, envelope=args.envelope,
+                       columns=parse_columns(args.columns) or None)
+    except (ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

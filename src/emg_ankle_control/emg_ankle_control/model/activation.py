@@ -1,0 +1,101 @@
+"""Activation dynamics, eqs. 1-2: envelope e(t) -> neural activation u(t) -> muscle activation a(t).
+
+Eq. 1, ``u(t) = alpha e(t - d) - beta1 u(t-1) - beta2 u(t-2)``, is an IIR filter
+(``scipy.signal.lfilter([alpha], [1, beta1, beta2])``) after a delay line of
+``round(d * sample_rate)`` samples; eq. 2 maps u to a with the shape factor A. Each muscle has its
+own d and A. :class:`ActivationDynamics` carries the delay line and filter state between packets.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from .emg import check_two_rows
+from .parameters import MUSCLES, MskParameters, ParameterError
+
+
+def delay_samples(delay: float, sample_rate: float) -> int:
+    """Eq. 1's delay d (s) as a whole number of samples at ``sample_rate`` (rounded)."""
+    return int(round(delay * sample_rate))
+
+
+def neural_activation(envelope: np.ndarray, alpha: float, beta1: float, beta2: float,
+                      state: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 1 without the delay: ``u[k] = alpha e[k] - beta1 u[k-1] - beta2 u[k-2]``.
+
+    Parameters
+    ----------
+    envelope : ndarray, shape (..., n)
+        Delayed envelope e(t - d), filtered along the last axis.
+    alpha, beta1, beta2 : float
+        Coefficients of eq. 1.
+    state : ndarray, shape (..., 2), optional
+        Filter state from a previous call (``scipy.signal.lfilter`` ``zi``); zeros when None
+        (u = 0 before the start).
+
+    Returns
+    -------
+    u : ndarray, shape (..., n)
+    state : ndarray, shape (..., 2)
+        State to pass to the next call.
+    """
+    envelope = np.asarray(envelope, dtype=float)
+    if state is None:
+        state = np.zeros(envelope.shape[:-1] + (2,))
+    return signal.lfilter([alpha], [1.0, beta1, beta2], envelope, axis=-1, zi=state)
+
+
+def muscle_activation(neural: np.ndarray, shape_factor: float | np.ndarray) -> np.ndarray:
+    """Eq. 2: ``a = (exp(A u) - 1) / (exp(A) - 1)``, -3 < A < 0 (A -> 0 would be a = u).
+
+    ``shape_factor`` broadcasts against ``neural`` (e.g. shape (2, 1) for the two muscles).
+    """
+    shape_factor = np.asarray(shape_factor, dtype=float)
+    return np.expm1(shape_factor * neural) / np.expm1(shape_factor)
+
+
+class ActivationDynamics:
+    """Envelopes (2, n) -> neural and muscle activation of both muscles, packet by packet.
+
+    Parameters
+    ----------
+    params : MskParameters
+        Uses ``activation.*`` and each muscle's ``delay`` and ``shape_factor``.
+    sample_rate : float
+        Hz, the rate of the envelopes.
+
+    Examples
+    --------
+    >>> dynamics = ActivationDynamics(MskParameters.default(), 1000.0)
+    >>> neural, activation = dynamics.process(np.ones((2, 3)))
+    """
+
+    def __init__(self, params: MskParameters, sample_rate: float) -> None:
+        if not sample_rate > 0:
+            raise ParameterError(f'sample_rate = {sample_rate:g} Hz must be > 0')
+        self._coefficients = (params.activation.alpha, params.activation.beta1,
+                              params.activation.beta2)
+        self.delays = tuple(delay_samples(params.muscle(m).delay, sample_rate) for m in MUSCLES)
+        self._shape_factor = np.array([[params.muscle(m).shape_factor] for m in MUSCLES])
+        self._delay_lines = [np.zeros(d) for d in self.delays]
+        self._state = np.zeros((2, 2))
+
+    def _delayed(self, envelope: np.ndarray) -> np.ndarray:
+        """e(t - d) of each row; the delay line holds the last d inputs (zeros at the start)."""
+        delayed = np.empty_like(envelope)
+        n = envelope.shape[1]
+        for row, delay in enumerate(self.delays):
+            if delay == 0:
+                delayed[row] = envelope[row]
+                continue
+            joined = np.concatenate((self._delay_lines[row], envelope[row]))
+            delayed[row] = joined[:n]
+            self._delay_lines[row] = joined[n:]
+        return delayed
+
+    def process(self, envelope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(neural, activation)``, each (2, n), of envelopes (2, n) (eqs. 1-2)."""
+        envelope = check_two_rows('envelope', envelope)
+        neural, self._state = neural_activation(self._delayed(envelope), *self._coefficients,
+                                                state=self._state)
+        return neural, muscle_activation(neural, self._shape_factor)

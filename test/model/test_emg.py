@@ -1,0 +1,75 @@
+"""EMG processing (II.B): high-pass, rectification, moving average, MVC."""
+import numpy as np
+import pytest
+
+from emg_ankle_control.model import emg
+from emg_ankle_control.model.parameters import MskParameters, ParameterError, replace
+
+FS = 1000.0
+
+
+def test_sine_above_cutoff_gives_mean_of_rectified_sine_and_mvc_scales():
+    params = replace(MskParameters.default(), **{'emg.mvc_plantarflexor': 0.5})
+    fs = 20000.0   # 100 samples per period: the sampled mean of |sin| is 2/pi to 1e-4
+    t = np.arange(6000) / fs
+    raw = np.vstack([np.sin(2 * np.pi * 200 * t)] * 2)   # 200 Hz: |H| = 1 - 1e-6
+    envelope = emg.EmgProcessor(params, fs).process(raw)
+    settled = envelope[:, 4000:]
+    # a 100 ms window holds 20 whole periods: mean |sin| = 2/pi
+    assert np.allclose(settled[0], 2 / np.pi, atol=5e-4)
+    assert np.allclose(settled[1], 2 * settled[0])
+
+
+def test_electrode_offset_is_removed_without_start_transient():
+    raw = np.full((2, 500), 0.3)
+    envelope = emg.EmgProcessor(MskParameters.default(), FS).process(raw)
+    assert np.max(np.abs(envelope)) < 1e-12
+
+
+def test_packets_equal_one_pass():
+    rng = np.random.default_rng(5)
+    raw = rng.normal(0.01, 1e-3, (2, 30000)) * (1 + np.sin(np.arange(30000) / 300.0))
+    whole = emg.EmgProcessor(MskParameters.default(), FS).process(raw)
+    processor = emg.EmgProcessor(MskParameters.default(), FS)
+    cuts = np.sort(rng.choice(np.arange(1, raw.shape[1]), 400, replace=False))
+    parts = [processor.process(chunk) for chunk in np.split(raw, cuts, axis=1)]
+    assert np.allclose(np.hstack(parts), whole, rtol=1e-9, atol=1e-15)
+
+
+def test_refuses_cutoff_above_nyquist_and_bad_shapes():
+    with pytest.raises(ParameterError, match='emg.highpass_cutoff = 40 Hz must be below the '
+                       'Nyquist frequency 30 Hz'):
+        emg.EmgProcessor(MskParameters.default(), 60.0)
+    with pytest.raises(ValueError, match=r'raw must have shape \(2, n\).*got \(3, 4\)'):
+        emg.EmgProcessor(MskParameters.default(), FS).process(np.zeros((3, 4)))
+
+
+def bumps(heights, fs=FS, gap=1.5):
+    t = np.arange(int((len(heights) + 1) * gap * fs)) / fs
+    return sum(h * np.exp(-((t - (i + 1) * gap) / 0.2) ** 2) for i, h in enumerate(heights))
+
+
+def test_mvc_is_mean_of_three_highest_clear_peaks():
+    envelope = bumps([0.8, 1.0, 0.95, 0.9]) + 0.02 * np.sin(np.arange(7500) / 7.0)
+    value = emg.mvc_from_envelope(envelope, FS, 'tibialis_anterior')
+    top = [envelope[int(k * 1.5 * FS) - 50:int(k * 1.5 * FS) + 50].max() for k in (2, 3, 4)]
+    assert value == pytest.approx(np.mean(top))
+
+
+def test_mvc_refuses_fewer_than_three_clear_peaks():
+    envelope = bumps([1.0, 0.9, 0.2])   # the third is not clear (prominence < 50 %)
+    with pytest.raises(emg.CalibrationError,
+                       match='gastrocnemius_medialis: 2 clear peaks in the MVC recording, '
+                       'need 3'):
+        emg.mvc_from_envelope(envelope, FS, 'gastrocnemius_medialis')
+
+
+def test_mvc_from_raw_recording():
+    rng = np.random.default_rng(2)
+    gain = bumps([1.0, 1.0, 1.0])
+    noise = rng.normal(0, 1, gain.size) * gain + 0.01
+    raw = np.vstack([0.2 * noise, 0.1 * noise])   # the GAS channel is half the TA channel
+    ta, gas = emg.mvc_from_recording(MskParameters.default(), FS, raw)
+    # envelope of Gaussian noise of sigma s: mean |x| = s sqrt(2/pi) (the peak a little above)
+    assert ta == pytest.approx(0.2 * np.sqrt(2 / np.pi), rel=0.2)
+    assert gas == pytest.approx(ta / 2, rel=1e-9)

@@ -1,0 +1,94 @@
+"""The predict CLI on the real walking data and on a raw-EMG CSV made here."""
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from emg_ankle_control.cli import predict
+
+ROOT = Path(__file__).resolve().parents[2]
+WALK = '/work/shared/data/ceinms-rt-subject06-walk36'
+EXECUTABLE = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control' / 'predict'
+PARAMS = str(ROOT / 'config' / 'msk_params.yaml')
+
+
+def read(path):
+    return np.genfromtxt(path, delimiter=',', names=True)
+
+
+def test_real_walking_data(tmp_path):
+    out = tmp_path / 'walk.csv'
+    assert predict.main([WALK, '--params', PARAMS, '--output', str(out)]) == 0
+    table = read(out)
+    assert len(table) == 6097
+    for name in ('time', 'activation_ta', 'activation_gas', 'torque', 'dorsiflexor_fibre_length',
+                 'plantarflexor_total_force', 'plantarflexor_torque'):
+        assert name in table.dtype.names
+    assert np.all(np.isfinite(table['torque']))
+    assert np.allclose(table['torque'], table['dorsiflexor_torque'] + table['plantarflexor_torque'])
+    # stance push-off: the model's plantarflexion torque follows the inverse dynamics
+    from emg_ankle_control.trial_io import load_trial
+    reference = load_trial(WALK).ankle_torque
+    assert np.corrcoef(table['torque'], reference)[0, 1] > 0.5
+
+
+def raw_csv(path, fs=1000.0, seconds=3.0):
+    rng = np.random.default_rng(4)
+    t = np.arange(int(fs * seconds)) / fs
+    gas_burst = (np.sin(2 * np.pi * t) > 0.3).astype(float)
+    ta = rng.normal(0, 0.05, t.size) * (1 - gas_burst) + 0.01
+    gas = rng.normal(0, 0.2, t.size) * gas_burst - 0.02
+    angle = 0.15 * np.sin(2 * np.pi * t)
+    np.savetxt(path, np.column_stack([t, ta, gas, angle]), delimiter=',', comments='',
+               header='time,emg_ta,emg_gas,ankle_angle')
+    return path, gas_burst
+
+
+def test_raw_emg_csv(tmp_path):
+    path, gas_burst = raw_csv(tmp_path / 'raw.csv')
+    params = tmp_path / 'raw.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    emg: {mvc_dorsiflexor: 0.04, '
+                      'mvc_plantarflexor: 0.16}\n')
+    out = tmp_path / 'out.csv'
+    assert predict.main([str(path), '--params', str(params), '-o', str(out)]) == 0
+    table = read(out)
+    bursting = gas_burst.astype(bool)
+    assert table['activation_gas'][bursting].mean() > 3 * table['activation_gas'][~bursting].mean()
+    assert table['torque'][bursting].mean() < table['torque'][~bursting].mean()
+
+
+def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
+    path = tmp_path / 'bad.csv'
+    path.write_text('time,emg_ta,emg_gas,ankle_angle\n' + ''.join(
+        f'{k / 100},0.1,0.1,{20.0 if k == 3 else 0.0}\n' for k in range(20)))
+    assert predict.main([str(path), '--params', PARAMS, '-o', str(tmp_path / 'o.csv')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('error: ') and err.count('\n') == 1 and 'line 5' in err
+    # a column override that names no column
+    assert predict.main([WALK, '--params', PARAMS, '-o', str(tmp_path / 'o.csv'),
+                         '--columns', 'emg_ta=nope']) == 2
+    assert "error: " in capsys.readouterr().err
+
+
+def test_params_default_needs_the_root(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv('EMG_ANKLE_ROOT', raising=False)
+    assert predict.main([WALK, '-o', str(tmp_path / 'o.csv')]) == 2
+    assert 'EMG_ANKLE_ROOT is not set' in capsys.readouterr().err
+    monkeypatch.setenv('EMG_ANKLE_ROOT', str(ROOT))
+    assert predict.main([WALK, '-o', str(tmp_path / 'o.csv')]) == 0
+
+
+@pytest.mark.timeout(60)
+def test_installed_executable(tmp_path):
+    out = tmp_path / 'walk.csv'
+    env = {**os.environ, 'EMG_ANKLE_ROOT': str(ROOT)}
+    done = subprocess.run([str(EXECUTABLE), WALK, '--output', str(out)], env=env,
+                          capture_output=True, text=True, timeout=50)
+    assert done.returncode == 0, done.stderr
+    assert len(read(out)) == 6097
+    bad = subprocess.run([str(EXECUTABLE), str(tmp_path / 'none.csv'), '-o', str(out)], env=env,
+                         capture_output=True, text=True, timeout=50)
+    assert bad.returncode == 2 and bad.stderr.startswith('error: ')
+    assert 'Traceback' not in bad.stderr

@@ -1,0 +1,118 @@
+"""Trial readers: CSV, OpenSim files and the real walking directory, and their error messages."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from emg_ankle_control import trial_io
+from emg_ankle_control.trial_io import TrialError
+
+WALK = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+
+
+def write_csv(path, n=50, fs=100.0, **overrides):
+    columns = {'time': np.arange(n) / fs, 'emg_ta': np.full(n, 0.1), 'emg_gas': np.full(n, 0.2),
+               'ankle_angle': np.linspace(-0.2, 0.2, n), 'ankle_torque': np.full(n, -5.0)}
+    columns.update(overrides)
+    columns = {k: v for k, v in columns.items() if v is not None}
+    lines = [','.join(columns)] + [','.join(repr(float(c[i])) for c in columns.values())
+                                   for i in range(n)]
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def test_csv_reads_columns_in_si(tmp_path):
+    trial = trial_io.read_csv(write_csv(tmp_path / 'walk.csv'), envelope=False)
+    assert trial.name == 'walk' and len(trial) == 50 and trial.sample_rate == pytest.approx(100.0)
+    assert trial.ankle_torque[0] == -5.0 and trial.grf_vertical is None
+    assert not trial.is_envelope
+
+
+def test_csv_column_overrides(tmp_path):
+    path = write_csv(tmp_path / 'a.csv', ankle_angle=None, angle=np.zeros(50))
+    trial = trial_io.read_csv(path, envelope=True, columns={'ankle_angle': 'angle'})
+    assert np.all(trial.ankle_angle == 0.0)
+
+
+@pytest.mark.parametrize('overrides, message', [
+    ({'emg_gas': None}, "missing column 'emg_gas'"),
+    ({'emg_ta': np.where(np.arange(50) == 7, np.nan, 0.1)}, "column 'emg_ta' line 9: nan is not "
+     'a finite number'),
+    ({'time': np.r_[np.arange(20), 19, np.arange(21, 50)] / 100.0},
+     "column 'time' line 22: 0.19 s is not after 0.19 s"),
+    ({'time': np.r_[np.arange(30), np.arange(31, 51)] / 100.0},
+     "column 'time' line 32: step 0.02 s differs from the sample period 0.01 s"),
+    ({'ankle_angle': np.linspace(-10, 10, 50)}, "column 'ankle_angle' line 2: -10 looks like "
+     'degrees'),
+])
+def test_csv_errors_name_file_column_and_line(tmp_path, overrides, message):
+    path = write_csv(tmp_path / 'bad.csv', **overrides)
+    with pytest.raises(TrialError) as error:
+        trial_io.read_csv(path, envelope=False)
+    assert str(error.value).startswith(f'{path}: {message}')
+    assert '\n' not in str(error.value)
+
+
+def test_csv_too_short_and_not_a_number(tmp_path):
+    with pytest.raises(TrialError, match='5 rows, a trial needs at least 10'):
+        trial_io.read_csv(write_csv(tmp_path / 's.csv', n=5), envelope=False)
+    path = tmp_path / 'x.csv'
+    path.write_text('time,emg_ta,emg_gas,ankle_angle\n0,1,2,abc\n')
+    with pytest.raises(TrialError, match="column 'ankle_angle' line 2: 'abc' is not a number"):
+        trial_io.read_csv(path, envelope=False)
+
+
+def test_real_walking_directory_is_merged_in_si():
+    trial = trial_io.load_trial(WALK)
+    assert len(trial) == 6097 and trial.sample_rate == pytest.approx(100.0)
+    assert trial.is_envelope
+    # ik.sto is in degrees: +10.425 deg in its first row
+    assert trial.ankle_angle[0] == pytest.approx(np.radians(10.42505039))
+    assert np.max(np.abs(trial.ankle_angle)) < 0.5
+    assert trial.ankle_torque.min() < -50 and trial.grf_vertical.max() > 500
+    assert trial.emg_ta[0] == pytest.approx(0.022299)
+
+
+def opensim_file(path, header, names, rows):
+    body = '\n'.join('\t'.join(f'{v:.6f}' for v in row) for row in rows)
+    path.write_text(f'{header}\nendheader\n' + '\t'.join(names) + f'\t\n{body}\n')
+    return path
+
+
+def test_opensim_file_in_degrees_with_column_map(tmp_path):
+    t = np.arange(20) / 100.0
+    path = opensim_file(tmp_path / 'one.sto', 'trial\ninDegrees=yes',
+                        ['time', 'TA', 'GAS', 'ankle'], np.column_stack([t, t, t, 10 + t]))
+    trial = trial_io.read_opensim(path, columns={'emg_ta': 'TA', 'emg_gas': 'GAS',
+                                                 'ankle_angle': 'ankle'})
+    assert trial.ankle_angle[0] == pytest.approx(np.radians(10.0))
+    assert trial.ankle_torque is None
+
+
+def test_opensim_errors(tmp_path):
+    t = np.arange(20) / 100.0
+    opensim_file(tmp_path / 'emg.sto', 'x', ['time', 'tib_ant_r', 'med_gas_r'],
+                 np.column_stack([t, t, t]))
+    with pytest.raises(TrialError, match="missing column 'ankle_angle_r' \\(in none of emg.sto\\)"):
+        trial_io.read_opensim(tmp_path)
+    opensim_file(tmp_path / 'ik.mot', 'inDegrees=yes', ['time', 'ankle_angle_r'],
+                 np.column_stack([t[:15], t[:15]]))
+    with pytest.raises(TrialError, match='ik.mot: time base \\(15 rows'):
+        trial_io.read_opensim(tmp_path)
+    (tmp_path / 'plain.sto').write_text('time\t1\n')
+    with pytest.raises(TrialError, match="no 'endheader' line"):
+        trial_io.read_opensim(tmp_path / 'plain.sto')
+
+
+def test_load_trial_dispatch_errors(tmp_path):
+    with pytest.raises(TrialError, match='missing.csv: cannot read: No such file or directory'):
+        trial_io.load_trial(tmp_path / 'missing.csv')
+    with pytest.raises(TrialError, match='missing.sto: no such file or directory'):
+        trial_io.load_trial(tmp_path / 'missing.sto')
+    (tmp_path / 'x.txt').write_text('')
+    with pytest.raises(TrialError, match='unknown trial format'):
+        trial_io.load_trial(tmp_path / 'x.txt')
+    with pytest.raises(TrialError, match="'emg_ta' is not field=column"):
+        trial_io.parse_columns('emg_ta')
+    with pytest.raises(TrialError, match="unknown trial field 'emg'"):
+        trial_io.read_csv(write_csv(tmp_path / 'a.csv'), envelope=False, columns={'emg': 'x'})
