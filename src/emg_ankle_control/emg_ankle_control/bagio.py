@@ -1,0 +1,542 @@
+"""rosbag2 bags of the project's topics, written and read with ``rosbags`` (no ROS install needed).
+
+Bags are rosbag2 directories as ROS 2 Jazzy writes them: ``metadata.yaml`` version 9 and one MCAP
+file whose schema records embed the full ``ros2msg`` definitions (dependencies included, as
+rosbag2 does) and whose chunks are zstd-compressed (rosbag2's MCAP "storage compression"). The
+project's messages are registered from the ``emg_ankle_msgs`` ``.msg`` files on top of the
+``ROS2_JAZZY`` typestore; the type hashes (RIHS01) are those ``rosidl`` computes.
+
+``read_trial`` turns a bag (made by ``make_bags``, recorded by ``bag_record`` from the live graph,
+or by a real ``ros2 bag record``) into a ``Trial`` on the EMG time base; see its docstring.
+Bag-level facts of our own (task, synthetic flag, provenance) live in ``custom_data`` of
+``metadata.yaml`` under ``emg_ankle.*`` keys.
+"""
+from __future__ import annotations
+
+import heapq
+import os
+import shutil
+import struct
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+import yaml
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import (CompressionFormat, CompressionMode, Reader, ReaderError,
+                             StoragePlugin, Writer, WriterError)
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys.store import Typestore
+
+from emg_ankle_control.trial import Trial
+
+TOPIC_EMG = '/emg/raw'
+TOPIC_INTACT_JOINT_STATES = '/intact/joint_states'
+TOPIC_INTACT_GRF = '/intact/grf'
+EMG_TYPE = 'emg_ankle_msgs/msg/EmgSamples'
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
+TRIAL_TOPIC_TYPES = {TOPIC_EMG: EMG_TYPE, TOPIC_INTACT_JOINT_STATES: JOINT_STATE_TYPE,
+                     TOPIC_INTACT_GRF: WRENCH_TYPE}
+DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
+PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'
+ANKLE_JOINT = 'ankle'
+
+# custom_data keys of metadata.yaml (all values are strings)
+KEY_TASK = 'emg_ankle.task'
+KEY_SYNTHETIC = 'emg_ankle.synthetic'
+KEY_PROVENANCE = 'emg_ankle.provenance'
+
+ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
+MESSAGES_PACKAGE = 'emg_ankle_msgs'
+# Default start of the bags made by make_bags (2023-11-14T22:13:20Z): a fixed epoch keeps them
+# byte-for-byte reproducible.
+DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
+NS = 1_000_000_000
+
+# What make_bags offers for every topic: reliable, keep-last 100, volatile (docs/architecture.md).
+_INFINITE = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
+STREAM_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE,
+                 _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+
+
+class BagError(ValueError):
+    """A bag that is damaged or does not hold what was asked (one line naming bag and problem)."""
+
+
+# -- types ---------------------------------------------------------------------------------------
+def msg_directory() -> Path:
+    """Directory of the ``emg_ankle_msgs`` ``.msg`` files.
+
+    The installed share directory (``ament_index_python``), else ``src/emg_ankle_msgs/msg`` under
+    ``$EMG_ANKLE_ROOT`` (or this source tree).
+    """
+    try:
+        from ament_index_python.packages import (PackageNotFoundError,
+                                                 get_package_share_directory)
+        try:
+            return Path(get_package_share_directory(MESSAGES_PACKAGE)) / 'msg'
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    root = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[3]))
+    return root / 'src' / MESSAGES_PACKAGE / 'msg'
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Typestore:
+    """The ROS 2 Jazzy typestore with every ``emg_ankle_msgs`` message registered."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    directory = msg_directory()
+    files = sorted(directory.glob('*.msg'))
+    if not files:
+        raise BagError(f'no {MESSAGES_PACKAGE} .msg files in {directory}: build the workspace '
+                       'or set EMG_ANKLE_ROOT')
+    types = {}
+    for path in files:
+        types.update(get_types_from_msg(path.read_text(), f'{MESSAGES_PACKAGE}/msg/{path.stem}'))
+    store.register(types)
+    return store
+
+
+def has_header(msgtype: str) -> bool:
+    """Whether ``msgtype``'s first field is ``std_msgs/Header header`` (restampable)."""
+    fields = typestore().fielddefs[msgtype][1]
+    return bool(fields) and fields[0][0] == 'header' and fields[0][1][1] == 'std_msgs/msg/Header'
+
+
+def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
+    """CDR bytes of a message with a leading ``std_msgs/Header`` whose stamp is ``stamp_ns``.
+
+    In CDR the first field follows the 4-byte encapsulation header, so ``header.stamp`` (int32
+    sec, uint32 nanosec) is bytes 4-12, little- or big-endian as the encapsulation says.
+    """
+    endian = '<' if data[1] == 1 else '>'
+    sec, nanosec = divmod(int(stamp_ns), NS)
+    return data[:4] + struct.pack(f'{endian}iI', sec, nanosec) + data[12:]
+
+
+def cdr_stamp(data: bytes) -> int:
+    """``header.stamp`` (ns) of the CDR bytes of a message with a leading ``std_msgs/Header``."""
+    endian = '<' if data[1] == 1 else '>'
+    sec, nanosec = struct.unpack(f'{endian}iI', data[4:12])
+    return sec * NS + nanosec
+
+
+def stamp_ns(header) -> int:
+    """A (rosbags) ``std_msgs/Header``'s stamp in integer nanoseconds."""
+    return header.stamp.sec * NS + header.stamp.nanosec
+
+
+def header(stamp: int, frame_id: str = ''):
+    """A (rosbags) ``std_msgs/Header`` at ``stamp`` ns."""
+    types = typestore().types
+    sec, nanosec = divmod(int(stamp), NS)
+    return types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+
+# -- messages of a trial ---------------------------------------------------------------------------
+def emg_message(stamp: int, sequence: int, sample_rate: float, channel_names: Iterable[str],
+                samples: np.ndarray, is_envelope: bool, frame_id: str = 'bag'):
+    """``EmgSamples`` of one packet: ``samples`` (channels, k), stamp of the first sample (ns)."""
+    samples = np.asarray(samples, dtype=np.float64)
+    return typestore().types[EMG_TYPE](
+        header=header(stamp, frame_id), sequence=sequence, sample_rate=float(sample_rate),
+        channel_names=list(channel_names), samples_per_channel=samples.shape[1],
+        is_envelope=bool(is_envelope), data=np.ascontiguousarray(samples).reshape(-1))
+
+
+def joint_state_message(stamp: int, position: float, velocity: float, effort: float | None):
+    """``sensor_msgs/JointState`` of the joint ``ankle`` (rad, rad/s, N m; + dorsiflexion)."""
+    return typestore().types[JOINT_STATE_TYPE](
+        header=header(stamp), name=[ANKLE_JOINT], position=np.array([position]),
+        velocity=np.array([velocity]),
+        effort=np.array([] if effort is None else [effort], dtype=np.float64))
+
+
+def wrench_message(stamp: int, vertical_force: float):
+    """``geometry_msgs/WrenchStamped`` with the vertical GRF (N, + up) in ``force.z``."""
+    types = typestore().types
+    vector = types['geometry_msgs/msg/Vector3']
+    force = vector(x=0.0, y=0.0, z=float(vertical_force))
+    return types[WRENCH_TYPE](
+        header=header(stamp, 'ground'),
+        wrench=types['geometry_msgs/msg/Wrench'](force=force, torque=vector(x=0.0, y=0.0, z=0.0)))
+
+
+# -- writing ---------------------------------------------------------------------------------------
+class BagWriter:
+    """A rosbag2 (MCAP, zstd chunks, metadata version 9) bag being written; a context manager.
+
+    ``custom_data`` goes to ``metadata.yaml``; ``offered_qos`` is recorded for every topic.
+    Refuses an existing ``path``. If the ``with`` block fails, the half-written bag is removed
+    (``discard_on_error``, for generated bags) or finished as far as it got (for recordings).
+    Messages should come in time order (as a recorder receives them); ``write`` serialises a
+    rosbags message, ``write_raw`` takes CDR bytes.
+    """
+
+    def __init__(self, path: str | Path, custom_data: dict[str, str] | None = None,
+                 offered_qos: Qos | None = STREAM_QOS, discard_on_error: bool = True):
+        self.path = Path(path)
+        self.discard_on_error = discard_on_error
+        if self.path.exists():
+            raise BagError(f'{self.path}: exists already, not overwriting')
+        self._writer = Writer(self.path, version=ROSBAG2_VERSION,
+                              storage_plugin=StoragePlugin.MCAP)
+        self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(key, str(value))
+        self._qos = [offered_qos] if offered_qos is not None else []
+        self._connections = {}
+        self.counts: dict[str, int] = {}
+
+    def __enter__(self) -> BagWriter:
+        self._writer.open()
+        return self
+
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        if exc_type is None or not self.discard_on_error:
+            self.close()
+        else:
+            self._writer.abort()
+            self._writer = None
+            shutil.rmtree(self.path, ignore_errors=True)
+
+    def close(self) -> None:
+        """Write the MCAP summary and ``metadata.yaml`` (idempotent)."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Qos | None = None) -> None:
+        """Declare ``topic`` of ``msgtype`` (a type of ``typestore()``)."""
+        if topic in self._connections:
+            return
+        if msgtype not in typestore().fielddefs:
+            raise BagError(f'{self.path}: type {msgtype} of {topic} is unknown to the typestore')
+        qos = [offered_qos] if offered_qos is not None else self._qos
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=typestore(), offered_qos_profiles=qos)
+        self.counts[topic] = 0
+
+    def write_raw(self, topic: str, timestamp: int, data: bytes | memoryview) -> None:
+        """Write CDR bytes on a declared ``topic`` with log time ``timestamp`` (ns)."""
+        self._writer.write(self._connections[topic], int(timestamp), data)
+        self.counts[topic] += 1
+
+    def write(self, topic: str, timestamp: int, message) -> None:
+        """Serialise ``message`` (a rosbags message of the topic's type) and write it."""
+        msgtype = self._connections[topic].msgtype
+        self.write_raw(topic, timestamp, typestore().serialize_cdr(message, msgtype))
+
+
+def write_trial_bag(path: str | Path, trial: Trial, *, ankle_velocity: np.ndarray | None = None,
+                    samples_per_packet: int = 10, kinematics_rate: float | None = None,
+                    custom_data: dict[str, str] | None = None,
+                    start_ns: int = DEFAULT_START_NS, frame_id: str = 'bag') -> dict[str, int]:
+    """Write ``trial`` as ``/emg/raw``, ``/intact/joint_states`` and (if any) ``/intact/grf``.
+
+    EMG goes in packets of ``samples_per_packet`` samples (stamp = first sample). The joint states
+    and GRF are published every ``trial.sample_rate / kinematics_rate`` samples (an integer;
+    default: every sample). ``ankle_velocity`` defaults to ``numpy.gradient`` of the angle. Log
+    time = header stamp = ``start_ns`` + sample time. ``custom_data`` gets ``emg_ankle.task`` and
+    ``emg_ankle.synthetic`` from the trial unless given. Returns the message count per topic.
+    """
+    rate = trial.sample_rate
+    step = 1
+    if kinematics_rate is not None:
+        step = max(int(round(rate / kinematics_rate)), 1)
+        if abs(rate / step - kinematics_rate) > 1e-6 * kinematics_rate:
+            raise BagError(f'kinematics_rate = {kinematics_rate:g} Hz does not divide the EMG '
+                           f'rate {rate:g} Hz')
+    if samples_per_packet < 1:
+        raise BagError(f'samples_per_packet = {samples_per_packet} is outside [1, inf)')
+    velocity = (np.gradient(trial.ankle_angle, trial.time) if ankle_velocity is None
+                else np.asarray(ankle_velocity))
+    stamps = start_ns + np.round((trial.time - trial.time[0]) * NS).astype(np.int64)
+    emg = np.vstack([trial.emg_ta, trial.emg_gas])
+    channels = (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL)
+
+    def emg_stream():
+        for sequence, first in enumerate(range(0, len(stamps), samples_per_packet)):
+            block = emg[:, first:first + samples_per_packet]
+            yield stamps[first], 0, TOPIC_EMG, emg_message(
+                stamps[first], sequence, rate, channels, block, trial.is_envelope, frame_id)
+
+    def joint_stream():
+        for i in range(0, len(stamps), step):
+            torque = None if trial.ankle_torque is None else trial.ankle_torque[i]
+            yield stamps[i], 1, TOPIC_INTACT_JOINT_STATES, joint_state_message(
+                stamps[i], trial.ankle_angle[i], velocity[i], torque)
+
+    def grf_stream():
+        if trial.grf_vertical is not None:
+            for i in range(0, len(stamps), step):
+                yield stamps[i], 2, TOPIC_INTACT_GRF, wrench_message(stamps[i],
+                                                                     trial.grf_vertical[i])
+
+    metadata = {KEY_SYNTHETIC: 'true' if trial.synthetic else 'false'}
+    if trial.task:
+        metadata[KEY_TASK] = trial.task
+    metadata.update(custom_data or {})
+    with BagWriter(path, metadata) as writer:
+        writer.add_topic(TOPIC_EMG, EMG_TYPE)
+        writer.add_topic(TOPIC_INTACT_JOINT_STATES, JOINT_STATE_TYPE)
+        if trial.grf_vertical is not None:
+            writer.add_topic(TOPIC_INTACT_GRF, WRENCH_TYPE)
+        for stamp, _, topic, message in heapq.merge(emg_stream(), joint_stream(), grf_stream(),
+                                                    key=lambda item: item[:2]):
+            writer.write(topic, stamp, message)
+        return dict(writer.counts)
+
+
+# -- reading ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BagInfo:
+    """What ``metadata.yaml`` says of a bag."""
+
+    path: Path
+    storage: str
+    topics: dict[str, tuple[str, int]]  # topic -> (type, message count)
+    custom_data: dict[str, str]
+    start_ns: int
+    duration_ns: int
+
+    @property
+    def message_count(self) -> int:
+        return sum(count for _, count in self.topics.values())
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    """One message of a bag: topic, type, log time (ns) and CDR bytes."""
+
+    topic: str
+    msgtype: str
+    timestamp: int
+    data: bytes
+
+    def deserialize(self):
+        """The rosbags message object."""
+        return typestore().deserialize_cdr(self.data, self.msgtype)
+
+
+def _describe(error: BaseException) -> str:
+    text = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    return text.rstrip('.')
+
+
+def bag_info(path: str | Path) -> BagInfo:
+    """What a bag holds: ``metadata.yaml`` of a bag directory, or the summary of a bare MCAP file.
+
+    A bare ``.mcap`` file (without its directory) has no ``custom_data``. ``BagError`` if the bag
+    is unusable.
+    """
+    path = Path(path)
+    if path.is_file() and path.suffix == '.mcap':
+        return _mcap_file_info(path)
+    if not path.is_dir():
+        raise BagError(f'{path}: not a bag directory or .mcap file')
+    metadata_path = path / 'metadata.yaml'
+    if not metadata_path.is_file():
+        raise BagError(f'{path}: metadata.yaml is missing (not a rosbag2 bag, or an '
+                       'unfinished recording)')
+    try:
+        info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
+        storage = info['storage_identifier']
+        topics = {entry['topic_metadata']['name']: (entry['topic_metadata']['type'],
+                                                    int(entry['message_count']))
+                  for entry in info['topics_with_message_count'] or []}
+        custom = {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
+        return BagInfo(path, storage, topics, custom, int(info['starting_time'][
+            'nanoseconds_since_epoch']), int(info['duration']['nanoseconds']))
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+        raise BagError(f'{path}: metadata.yaml is not rosbag2 metadata ({_describe(error)})'
+                       ) from None
+
+
+def _mcap_file_info(path: Path) -> BagInfo:
+    try:
+        with Reader(path) as reader:
+            topics = {name: (topic.msgtype, topic.msgcount)
+                      for name, topic in reader.topics.items()}
+            return BagInfo(path, 'mcap', topics, {}, reader.start_time, reader.duration)
+    except (ReaderError, OSError, EOFError, struct.error, ValueError, KeyError, IndexError,
+            AssertionError) as error:
+        raise BagError(f'{path}: cannot read the MCAP file ({_describe(error)}); it may be '
+                       'truncated or damaged') from None
+
+
+def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+    """Messages of the bag (of ``topics`` only, if given) in log-time order.
+
+    Damage found while reading (truncated or corrupt MCAP, unknown storage) raises ``BagError``.
+    """
+    path = Path(path)
+    info = bag_info(path)
+    if info.storage not in ('mcap', 'sqlite3'):
+        raise BagError(f'{path}: storage {info.storage!r} is not supported (mcap, sqlite3)')
+    wanted = None if topics is None else set(topics)
+    try:
+        with Reader(path) as reader:
+            connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            if not connections:
+                return
+            for connection, timestamp, data in reader.messages(connections=connections):
+                yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
+    except BagError:
+        raise
+    except (ReaderError, WriterError, OSError, EOFError, struct.error, ValueError, KeyError,
+            IndexError, AssertionError) as error:
+        raise BagError(f'{path}: cannot read the bag ({_describe(error)}); it may be truncated '
+                       'or damaged') from None
+
+
+def _check_topic(path: Path, info: BagInfo, topic: str, required: bool) -> bool:
+    if topic not in info.topics:
+        if required:
+            raise BagError(f'{path}: required topic {topic} ({TRIAL_TOPIC_TYPES[topic]}) is '
+                           f'missing; topics: {", ".join(sorted(info.topics)) or "none"}')
+        return False
+    msgtype, count = info.topics[topic]
+    if msgtype != TRIAL_TOPIC_TYPES[topic]:
+        raise BagError(f'{path}: topic {topic} has type {msgtype}, expected '
+                       f'{TRIAL_TOPIC_TYPES[topic]}')
+    if count == 0 and required:
+        raise BagError(f'{path}: topic {topic} has no messages')
+    return count > 0
+
+
+def _increasing(path: Path, topic: str, stamps: np.ndarray) -> None:
+    bad = np.flatnonzero(np.diff(stamps) <= 0)
+    if bad.size:
+        i = int(bad[0])
+        raise BagError(f'{path}: {topic} header stamps are not increasing: message {i + 1} at '
+                       f'{stamps[i + 1] / NS:.9f} s follows {stamps[i] / NS:.9f} s')
+
+
+def _read_emg(path: Path, messages: list) -> tuple[np.ndarray, np.ndarray, float, bool, int]:
+    """Stack EMG packets: (samples (2, n), stamps (packets,), rate, is_envelope, first stamp)."""
+    first = messages[0]
+    rate, is_envelope = first.sample_rate, first.is_envelope
+    names = list(first.channel_names)
+    for channel in (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL):
+        if channel not in names:
+            raise BagError(f'{path}: {TOPIC_EMG} channel {channel!r} is missing; channels: '
+                           f'{", ".join(names)}')
+    rows = [names.index(DORSIFLEXOR_CHANNEL), names.index(PLANTARFLEXOR_CHANNEL)]
+    blocks, stamps = [], []
+    for i, message in enumerate(messages):
+        k = message.samples_per_channel
+        if (message.sample_rate != rate or message.is_envelope != is_envelope
+                or list(message.channel_names) != names):
+            raise BagError(f'{path}: {TOPIC_EMG} message {i} changes sample_rate, is_envelope or '
+                           f'channel_names ({message.sample_rate:g} Hz, {message.is_envelope})')
+        if k < 1 or len(message.data) != k * len(names):
+            raise BagError(f'{path}: {TOPIC_EMG} message {i} has {len(message.data)} samples, '
+                           f'expected samples_per_channel * channels = {k} * {len(names)}')
+        if i and message.sequence != messages[i - 1].sequence + 1:
+            raise BagError(f'{path}: {TOPIC_EMG} sequence jumps from {messages[i - 1].sequence} '
+                           f'to {message.sequence} at message {i}: packets were lost')
+        blocks.append(np.asarray(message.data).reshape(len(names), k)[rows])
+        stamps.append(stamp_ns(message.header))
+    if not 0 < rate < 1e6:
+        raise BagError(f'{path}: {TOPIC_EMG} sample_rate = {rate:g} Hz is outside (0, 1e6) Hz')
+    stamps = np.asarray(stamps, dtype=np.int64)
+    _increasing(path, TOPIC_EMG, stamps)
+    return np.hstack(blocks), stamps, float(rate), bool(is_envelope), int(stamps[0])
+
+
+def read_trial(path: str | Path, task: str | None = None) -> Trial:
+    """Read a bag of the project's topics as a ``Trial`` on the EMG time base.
+
+    Parameters
+    ----------
+    path : str or Path
+        rosbag2 bag directory (MCAP or SQLite 3 storage). Other topics in it are ignored.
+    task : str, optional
+        Task of the trial; overrides ``emg_ankle.task`` of the bag's ``custom_data`` (a bag
+        recorded by ``ros2 bag record`` has none).
+
+    Returns
+    -------
+    Trial
+        ``time`` from 0 at the first EMG sample kept, uniform at the EMG ``sample_rate``
+        (sample k of a packet is at its stamp + k / sample_rate); ankle angle, torque (joint
+        ``ankle`` effort; None if the joint states carry no effort) and vertical GRF
+        (``/intact/grf`` ``force.z``, optional) linearly interpolated from their header stamps
+        to the EMG sample times; the trial is cut to the time span that every stream covers.
+        ``synthetic`` is ``emg_ankle.synthetic == 'true'`` of ``custom_data``.
+
+    Raises
+    ------
+    BagError
+        Missing metadata or required topic, wrong type, damaged MCAP, lost EMG packets,
+        non-increasing stamps, no ``ankle`` joint, or no time span common to the streams.
+    """
+    path = Path(path)
+    info = bag_info(path)
+    _check_topic(path, info, TOPIC_EMG, required=True)
+    _check_topic(path, info, TOPIC_INTACT_JOINT_STATES, required=True)
+    with_grf = _check_topic(path, info, TOPIC_INTACT_GRF, required=False)
+    by_topic: dict[str, list] = {TOPIC_EMG: [], TOPIC_INTACT_JOINT_STATES: [], TOPIC_INTACT_GRF: []}
+    for message in iter_messages(path, by_topic):
+        try:
+            by_topic[message.topic].append(message.deserialize())
+        except Exception as error:  # rosbags raises several kinds for bad CDR
+            raise BagError(f'{path}: a {message.topic} message cannot be deserialised '
+                           f'({_describe(error)})') from None
+    for topic in (TOPIC_EMG, TOPIC_INTACT_JOINT_STATES):
+        if not by_topic[topic]:
+            raise BagError(f'{path}: topic {topic} has no messages')
+
+    emg, _, rate, is_envelope, start = _read_emg(path, by_topic[TOPIC_EMG])
+    emg_time = np.arange(emg.shape[1]) / rate  # s after `start`
+
+    joints = by_topic[TOPIC_INTACT_JOINT_STATES]
+    names = list(joints[0].name)
+    if ANKLE_JOINT not in names:
+        raise BagError(f'{path}: joint {ANKLE_JOINT!r} is not in {TOPIC_INTACT_JOINT_STATES} '
+                       f'names {names}')
+    column = names.index(ANKLE_JOINT)
+    joint_stamps = np.array([stamp_ns(m.header) for m in joints], dtype=np.int64)
+    _increasing(path, TOPIC_INTACT_JOINT_STATES, joint_stamps)
+    try:
+        angle = np.array([m.position[column] for m in joints], dtype=float)
+        torque = (np.array([m.effort[column] for m in joints], dtype=float)
+                  if all(len(m.effort) > column for m in joints) else None)
+    except IndexError:
+        raise BagError(f'{path}: a {TOPIC_INTACT_JOINT_STATES} message has no position for '
+                       f'{ANKLE_JOINT!r}') from None
+    joint_time = (joint_stamps - start) / NS
+
+    spans = [(emg_time[0], emg_time[-1]), (joint_time[0], joint_time[-1])]
+    grf = by_topic[TOPIC_INTACT_GRF] if with_grf else []
+    if grf:
+        grf_stamps = np.array([stamp_ns(m.header) for m in grf], dtype=np.int64)
+        _increasing(path, TOPIC_INTACT_GRF, grf_stamps)
+        grf_time = (grf_stamps - start) / NS
+        grf_force = np.array([m.wrench.force.z for m in grf], dtype=float)
+        spans.append((grf_time[0], grf_time[-1]))
+    begin, end = max(s[0] for s in spans), min(s[1] for s in spans)
+    keep = (emg_time >= begin - 1e-9) & (emg_time <= end + 1e-9)
+    if keep.sum() < 2:
+        raise BagError(f'{path}: the streams {", ".join(t for t in by_topic if by_topic[t])} '
+                       'have no common time span')
+    time = emg_time[keep]
+    custom = info.custom_data
+    return Trial(
+        name=path.name,
+        time=time - time[0],
+        emg_ta=emg[0, keep], emg_gas=emg[1, keep],
+        ankle_angle=np.interp(time, joint_time, angle),
+        is_envelope=is_envelope,
+        ankle_torque=None if torque is None else np.interp(time, joint_time, torque),
+        grf_vertical=np.interp(time, grf_time, grf_force) if grf else None,
+        task=task or custom.get(KEY_TASK) or None,
+        synthetic=custom.get(KEY_SYNTHETIC, 'false').lower() == 'true')

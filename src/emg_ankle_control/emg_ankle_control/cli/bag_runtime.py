@@ -1,0 +1,61 @@
+"""What ``bag_play`` and ``bag_record`` share: ROS message classes, QoS, signal handling.
+
+Both tools run their own loop (a player is not a spinning node; a recorder stops at
+``--duration``), so they take SIGINT / SIGTERM themselves: rclpy is initialised without its
+signal handlers and a handler sets an event the loops watch, so the bag is always finished.
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import threading
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+
+from emg_ankle_control.bagio import BagError
+from emg_ankle_control.nodes.common import STREAM_QOS
+
+# Player: the graph's sensor/command QoS (docs/architecture.md). Recorder: deeper, nothing lost.
+PLAY_QOS = STREAM_QOS
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Name``; ``BagError`` if it is not installed."""
+    package, kind, name = (msgtype.split('/') + ['', ''])[:3]
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError, ValueError):
+        raise BagError(f'message type {msgtype} is not installed (no Python module '
+                       f'{package}.{kind}.{name})') from None
+
+
+def stop_event() -> threading.Event:
+    """An event set by SIGINT or SIGTERM (installed for this process)."""
+    event = threading.Event()
+
+    def handler(signum, frame):  # noqa: ARG001 (signal handler signature)
+        event.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return event
+
+
+def _qos_time(duration) -> QosTime:
+    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    return QosTime(min(sec, 0x7FFFFFFF), nsec if sec < 0x7FFFFFFF else 0xFFFFFFFF)
+
+
+def rosbags_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile as the rosbags ``Qos`` written to ``metadata.yaml`` (same enums)."""
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               _qos_time(profile.deadline), _qos_time(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)),
+               _qos_time(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+

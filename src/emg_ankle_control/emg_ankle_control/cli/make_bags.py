@@ -1,0 +1,120 @@
+"""``make_bags OUTPUT_DIR``: write the project's bundled bags (bags/README.md).
+
+One real bag, converted from the CEINMS-RT subject-06 walking trial (100 Hz envelopes, IK angle,
+ID torque, GRF; licence and attribution copied into the bag directory), and the synthetic bags of
+the virtual subject (``emg_ankle_control.synthetic``): the four tasks and the MVC calibration,
+raw EMG at 2 kHz in packets of 10 samples, joint states and GRF at 100 Hz (the paper's motion
+capture rate). Every synthetic bag's seed is ``--seed`` plus its index in ``SYNTHETIC_BAGS``.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from emg_ankle_control import bagio, synthetic
+
+WALKING_BAG = 'walking_subject06'
+WALKING_SOURCE = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+WALKING_ATTRIBUTION = ('LICENSE', 'SOURCE.md')
+SYNTHETIC_BAGS = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated',
+                  synthetic.MVC_TASK)
+ALL_BAGS = (WALKING_BAG, *SYNTHETIC_BAGS)
+DEFAULT_SEED = 20240601
+RAW_PACKET = 10           # samples per /emg/raw packet of raw EMG
+KINEMATICS_RATE = 100.0   # Hz, joint states and GRF of the synthetic bags
+
+
+def make_walking_bag(output: Path, source: Path) -> dict[str, int]:
+    """Convert the real walking trial in ``source`` to ``output/walking_subject06``.
+
+    Its EMG is the authors' envelopes: one sample per ``EmgSamples`` message, ``is_envelope``
+    true; the angle is ``ik.sto`` ``ankle_angle_r`` (deg -> rad), the torque ``id.sto``
+    ``ankle_angle_r_moment``, the GRF ``XLD.mot`` ``ground_force_vy``; the velocity is the
+    gradient of the angle.
+    """
+    from emg_ankle_control.trial_io import read_opensim
+
+    trial = read_opensim(source)
+    path = output / WALKING_BAG
+    counts = bagio.write_trial_bag(
+        path, trial, samples_per_packet=1,
+        custom_data={
+            bagio.KEY_TASK: 'walking',
+            bagio.KEY_SYNTHETIC: 'false',
+            bagio.KEY_PROVENANCE: 'real: CEINMS-RT/LowerLimbModel data/walk36, subject 06, '
+                                  'treadmill 1.0 m/s (Durandau, Farina, Sartori 2018); EMG = '
+                                  'the authors\' normalised envelopes (peaks 0.1-0.7, not MVC); '
+                                  'see SOURCE.md',
+        })
+    for name in WALKING_ATTRIBUTION:
+        shutil.copyfile(source / name, path / name)
+    return counts
+
+
+def make_synthetic_bag(output: Path, name: str, seed: int, sample_rate: float,
+                       mains_frequency: float) -> dict[str, int]:
+    """Generate the synthetic trial ``name`` (a task or ``mvc_calibration``) and write its bag."""
+    contamination = synthetic.Contamination(mains_frequency=mains_frequency)
+    if name == synthetic.MVC_TASK:
+        generated = synthetic.generate_mvc_recording(seed, sample_rate, contamination)
+    else:
+        generated = synthetic.generate_trial(name, seed, sample_rate, contamination=contamination)
+    return bagio.write_trial_bag(
+        output / name, generated.to_trial(name), ankle_velocity=generated.ankle_velocity,
+        samples_per_packet=RAW_PACKET, kinematics_rate=KINEMATICS_RATE,
+        custom_data=generated.metadata)
+
+
+def make_bags(output: Path, names: list[str], seed: int, sample_rate: float,
+              mains_frequency: float, walking_source: Path) -> int:
+    """Write the bags ``names`` into ``output``; print one line per bag. Returns 0."""
+    output.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        if (output / name).exists():
+            raise bagio.BagError(f'{output / name}: exists already, not overwriting (remove it '
+                                 'first)')
+    for name in names:
+        if name == WALKING_BAG:
+            counts = make_walking_bag(output, walking_source)
+        else:
+            counts = make_synthetic_bag(output, name, seed + SYNTHETIC_BAGS.index(name),
+                                        sample_rate, mains_frequency)
+        size = sum(f.stat().st_size for f in (output / name).iterdir())
+        summary = ', '.join(f'{topic} {count}' for topic, count in counts.items())
+        print(f'{output / name}: {summary} messages, {size / 1e6:.2f} MB')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='make_bags', description=__doc__.splitlines()[0])
+    parser.add_argument('output', type=Path, help='directory to write the bags into (bags/)')
+    parser.add_argument('--only', nargs='+', choices=ALL_BAGS, default=list(ALL_BAGS),
+                        metavar='BAG', help=f'bags to make (default all: {", ".join(ALL_BAGS)})')
+    parser.add_argument('--seed', type=int, default=DEFAULT_SEED,
+                        help='base seed of the synthetic bags (default %(default)s)')
+    parser.add_argument('--sample-rate', type=float, default=synthetic.DEFAULT_SAMPLE_RATE,
+                        help='raw EMG sample rate of the synthetic bags, Hz (default %(default)g)')
+    parser.add_argument('--mains-frequency', type=float, choices=(50.0, 60.0), default=50.0,
+                        help='mains interference frequency, Hz (default %(default)g)')
+    parser.add_argument('--walking-source', type=Path, default=WALKING_SOURCE,
+                        help='directory of the real walking trial (default %(default)s)')
+    parser.add_argument('--debug', action='store_true', help='show tracebacks')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return make_bags(args.output, args.only, args.seed, args.sample_rate,
+                         args.mains_frequency, args.walking_source)
+    except (ValueError, OSError) as error:  # BagError, SyntheticError, TrialError
+        if args.debug:
+            raise
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

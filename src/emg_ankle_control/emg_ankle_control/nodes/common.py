@@ -1,0 +1,146 @@
+"""What the three nodes of ``emg_ankle_control`` share: QoS, time stamps, model parameters, health.
+
+The nodes are thin: the math lives in ``emg_ankle_control.model``. This module only wires the
+model's parameter schema to ROS parameters and gives every node the same QoS and diagnostics.
+"""
+from __future__ import annotations
+
+from typing import Iterable
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from emg_ankle_control.model import parameters as model_parameters
+from vsem_driver.runtime import NodeConfigurationError
+
+# Sensor and command topics: reliable, keep-last 1000 = 1 s at 1 kHz, so a node that stalls for
+# less than a second on a loaded machine loses nothing (docs/architecture.md).
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST)
+
+TOPIC_RAW_EMG = '/emg/raw'
+TOPIC_ACTIVATION = '/emg/activation'
+TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
+TOPIC_MSK_STATE = '/msk/state'
+TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
+TOPIC_INTACT_JOINT_STATES = '/intact/joint_states'
+TOPIC_DIAGNOSTICS = '/diagnostics'
+
+DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
+PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'
+ANKLE_JOINT = 'ankle'
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """Seconds as a float (0.24 us resolution at today's epoch: for ages, not for pairing)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_to_nanoseconds(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def nanoseconds_to_stamp(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def declare_node_parameters(node: Node, defaults: dict) -> dict:
+    """Declare this node's own parameters and return their values (a dict name -> value)."""
+    return {name: node.declare_parameter(name, default).value for name, default in defaults.items()}
+
+
+def declare_model_parameters(node: Node) -> model_parameters.MskParameters:
+    """Declare every parameter of the model schema on ``node`` and build validated parameters.
+
+    The values come from the parameter YAML the node was started with (the same file ``predict``
+    reads). Invalid values stop the node with the parameter's name, value and allowed range.
+    """
+    flat = {spec.name: node.declare_parameter(spec.name, spec.default).value
+            for spec in model_parameters.SCHEMA}
+    try:
+        return model_parameters.from_flat(flat)
+    except model_parameters.ParameterError as error:
+        raise NodeConfigurationError(str(error)) from None
+
+
+def refuse_unknown_overrides(node: Node, known: Iterable[str]) -> None:
+    """Stop the node if its parameter file names a parameter nobody declares (a typo)."""
+    known = set(known) | {spec.name for spec in model_parameters.SCHEMA} | {'use_sim_time'}
+    unknown = sorted(set(node._parameter_overrides) - known)  # noqa: SLF001 (rclpy has no getter)
+    if unknown:
+        raise NodeConfigurationError(
+            f'{node.get_name()}: unknown parameter(s) {", ".join(unknown)}; known: '
+            f'{", ".join(sorted(known))}')
+
+
+class ModelParameterGuard:
+    """Validates run-time changes of model parameters in one set-parameters callback.
+
+    A change is applied only when the model's schema accepts the whole new parameter set; the
+    refusal names the parameter, its value and the allowed range. ``on_change`` receives the new
+    validated ``MskParameters``.
+    """
+
+    def __init__(self, node: Node, params: model_parameters.MskParameters, on_change,
+                 node_parameter_check=None):
+        self._params = params
+        self._on_change = on_change
+        self._node_parameter_check = node_parameter_check
+        node.add_on_set_parameters_callback(self._callback)
+
+    @property
+    def params(self) -> model_parameters.MskParameters:
+        return self._params
+
+    def _callback(self, changes) -> SetParametersResult:
+        model_names = {spec.name for spec in model_parameters.SCHEMA}
+        model_changes = {p.name: p.value for p in changes if p.name in model_names}
+        other = [p for p in changes if p.name not in model_names]
+        if other and self._node_parameter_check is not None:
+            reason = self._node_parameter_check(other)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        if not model_changes:
+            return SetParametersResult(successful=True)
+        try:
+            candidate = model_parameters.from_flat(
+                {**model_parameters.to_flat(self._params), **model_changes})
+        except model_parameters.ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self._params = candidate
+        self._on_change(candidate)
+        return SetParametersResult(successful=True)
+
+
+class Health:
+    """Counters of one node, published on /diagnostics once a second."""
+
+    def __init__(self, node: Node, name: str, period: float = 1.0):
+        self._node = node
+        self._name = name
+        self.counters: dict[str, int] = {}
+        self.level = DiagnosticStatus.OK
+        self.message = 'ok'
+        self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        node.create_timer(period, self.publish)
+
+    def count(self, key: str, increment: int = 1) -> None:
+        self.counters[key] = self.counters.get(key, 0) + increment
+
+    def set(self, level: int, message: str) -> None:
+        """Set the status; a change of level is published at once (a fault is not delayed)."""
+        changed = level != self.level
+        self.level, self.message = level, message
+        if changed:
+            self.publish()
+
+    def publish(self) -> None:
+        status = DiagnosticStatus(level=self.level, name=self._name, message=self.message,
+                                  hardware_id='emg_ankle')
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._publisher.publish(array)

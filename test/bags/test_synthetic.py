@@ -1,0 +1,128 @@
+"""The virtual-subject generator: determinism, EMG spectrum and contamination, task ranges."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from emg_ankle_control.model import emg as model_emg
+from emg_ankle_control.model.parameters import MskParameters
+from emg_ankle_control.synthetic import (TASKS, Contamination, SyntheticError,
+                                         generate_mvc_recording, generate_trial)
+
+# Documented ranges (docs/synthetic_subject.md, "Tasks"): angle in deg, torque in N m, per leg.
+RANGES = {
+    'sit_to_stand': {'angle': (0.0, 20.0), 'torque': (-55.0, 12.0), 'peak_pf': (-55.0, -30.0)},
+    'standing_on_toes': {'angle': (-35.0, 5.0), 'torque': (-70.0, 0.0), 'peak_pf': (-70.0, -45.0)},
+    'squatting': {'angle': (0.0, 35.0), 'torque': (-50.0, 0.0), 'peak_pf': (-50.0, -28.0)},
+    'seated': {'angle': (-40.0, 20.0), 'torque': (-3.0, 3.0), 'peak_pf': (-3.0, 3.0)},
+}
+
+
+@pytest.fixture(scope='module')
+def trials():
+    return {task: generate_trial(task, seed=11) for task in TASKS}
+
+
+def median_frequency(x: np.ndarray, fs: float) -> float:
+    freq, power = signal.welch(x, fs=fs, nperseg=2048)
+    cumulative = np.cumsum(power)
+    return float(freq[np.searchsorted(cumulative, cumulative[-1] / 2)])
+
+
+def test_same_seed_gives_identical_arrays_and_another_seed_does_not():
+    first, again = generate_trial('squatting', seed=5), generate_trial('squatting', seed=5)
+    for field in ('time', 'emg', 'envelope', 'ankle_angle', 'ankle_velocity', 'ankle_torque',
+                  'grf_vertical'):
+        np.testing.assert_array_equal(getattr(first, field), getattr(again, field))
+    assert first.metadata == again.metadata
+    other = generate_trial('squatting', seed=6)
+    assert other.emg.shape != first.emg.shape or not np.array_equal(other.emg, first.emg)
+    np.testing.assert_array_equal(generate_mvc_recording(3).emg, generate_mvc_recording(3).emg)
+
+
+@pytest.mark.parametrize('task', sorted(TASKS))
+def test_task_duration_rate_and_documented_ranges(trials, task):
+    trial = trials[task]
+    assert trial.sample_rate == pytest.approx(2000.0)
+    assert 20.0 <= trial.time[-1] <= 40.0
+    assert trial.emg.shape == trial.envelope.shape == (2, len(trial.time))
+    angle = np.rad2deg(trial.ankle_angle)
+    low, high = RANGES[task]['angle']
+    assert low <= angle.min() and angle.max() <= high
+    low, high = RANGES[task]['torque']
+    assert low <= trial.ankle_torque.min() and trial.ankle_torque.max() <= high
+    low, high = RANGES[task]['peak_pf']
+    assert low <= trial.ankle_torque.min() <= high
+    assert np.all(trial.grf_vertical >= 0.0) and trial.grf_vertical.max() < 75 * 9.81
+    assert trial.metadata['emg_ankle.synthetic'] == 'true'
+    assert trial.metadata['emg_ankle.task'] == task
+    # raw EMG in the mV range, in volts
+    assert 1e-4 < np.max(np.abs(trial.emg)) < 5e-3
+    np.testing.assert_allclose(trial.ankle_velocity, np.gradient(trial.ankle_angle, trial.time))
+
+
+@pytest.mark.parametrize('task', ['sit_to_stand', 'standing_on_toes', 'squatting'])
+def test_plantarflexor_drive_follows_plantarflexion_torque(trials, task):
+    trial = trials[task]
+    assert np.corrcoef(trial.envelope[1], -trial.ankle_torque)[0, 1] > 0.8
+    assert trial.envelope.min() > 0.0  # co-contraction: never fully silent
+
+
+def test_dorsiflexor_drive_rises_with_dorsiflexion_torque(trials):
+    trial = trials['sit_to_stand']
+    dorsiflexing = trial.ankle_torque > 3.0
+    assert dorsiflexing.any()
+    assert trial.envelope[0][dorsiflexing].mean() > 2 * trial.envelope[0][~dorsiflexing].mean()
+
+
+def test_raw_emg_spectrum_median_frequency(trials):
+    mvc = generate_mvc_recording(seed=2)
+    for channel in range(2):
+        assert 50.0 <= median_frequency(mvc.emg[channel], mvc.sample_rate) <= 150.0
+    for trial in trials.values():
+        for channel in range(2):
+            assert 50.0 <= median_frequency(trial.emg[channel], trial.sample_rate) <= 150.0
+
+
+@pytest.mark.parametrize('mains', [50.0, 60.0])
+def test_mains_component_present(mains):
+    trial = generate_trial('seated', seed=4, contamination=Contamination(mains_frequency=mains))
+    freq, power = signal.welch(trial.emg[0], fs=trial.sample_rate, nperseg=8192)
+    for harmonic, factor in ((1, 10.0), (3, 1.5)):  # the 3rd harmonic is 1/3 of the fundamental
+        at = np.argmin(np.abs(freq - harmonic * mains))
+        neighbourhood = np.r_[power[at - 12:at - 3], power[at + 4:at + 13]]
+        assert power[at] > factor * np.median(neighbourhood)
+    assert trial.metadata['emg_ankle.mains_frequency'] == f'{mains:g}'
+
+
+def test_mvc_recording_gives_the_known_amplitude_through_the_paper_pipeline():
+    recording = generate_mvc_recording(seed=8)
+    assert recording.task == 'mvc_calibration' and recording.grf_vertical is None
+    assert 20.0 <= recording.time[-1] <= 40.0
+    measured = model_emg.mvc_from_recording(MskParameters.default(), recording.sample_rate,
+                                            recording.emg)
+    # the paper takes the peak of the 100 ms envelope: 1.15-1.4 x its mean at drive 1
+    ratio = np.asarray(measured) / recording.mvc_amplitude
+    assert np.all((1.15 <= ratio) & (ratio <= 1.4)), ratio
+
+
+def test_envelope_of_the_paper_pipeline_tracks_the_ground_truth(trials):
+    trial = trials['sit_to_stand']
+    processor = model_emg.EmgProcessor(MskParameters.default(), trial.sample_rate)
+    envelope = processor.process(trial.emg) / trial.mvc_amplitude[:, None]
+    for channel in range(2):
+        assert np.corrcoef(envelope[channel], trial.envelope[channel])[0, 1] > 0.9
+        assert envelope[channel].mean() == pytest.approx(trial.envelope[channel].mean(), rel=0.15)
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'task': 'walking'}, "task = 'walking' is not one of"),
+    ({'sample_rate': 500.0}, 'sample_rate = 500 Hz is outside [1000, 20000] Hz'),
+    ({'repetitions': 0}, 'repetitions = 0 is outside [1, 50]'),
+    ({'contamination': Contamination(mains_frequency=55.0)}, 'mains_frequency = 55 Hz'),
+])
+def test_arguments_out_of_range_are_refused(kwargs, message):
+    arguments = {'task': 'seated', 'seed': 1, **kwargs}
+    with pytest.raises(SyntheticError, match=message.replace('[', r'\[').replace(']', r'\]')):
+        generate_trial(**arguments)
