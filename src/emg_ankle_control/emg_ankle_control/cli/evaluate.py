@@ -1,0 +1,121 @@
+"""``evaluate``: offline torque prediction accuracy as in the paper (Table II, Fig. 2).
+
+    evaluate TRIAL... --params PARAMS.yaml [--envelope | --raw-emg] [--task NAME]
+             [--eval-range T0:T1] [--json OUT.json] [--markdown OUT.md] [--figures DIR]
+             [--columns field=column,...] [--debug]
+
+Predicts each trial's ankle torque with the model (over the whole trial; the window only selects
+samples), cuts the window into repetitions (``evaluation.segmentation``), normalises them to
+0-100 %, averages them and reports R² and NRMSE of the averaged curves (and sample-wise) per trial
+and pooled per task, beside the paper's Table II. ``--figures`` writes one Fig. 2-style PNG per
+task.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..evaluation.errors import EvaluationError
+from ..evaluation.figures import save_comparison_figure
+from ..evaluation.offline import TorqueEvaluation, evaluate_torque, markdown_table, pool_by_task
+from ..evaluation.paper import TABLE_II
+from ..evaluation.segmentation import TASKS
+from ..evaluation.windows import WHOLE, parse_time_range, window_slice
+from ..model import load_yaml, predict_batch
+from ..trial import Trial
+from ..trial_io import load_trial, parse_columns
+
+
+def evaluate_trial(trial: Trial, params, task: str | None, eval_range) -> TorqueEvaluation:
+    """Predict ``trial`` with ``params`` and evaluate the window ``eval_range``."""
+    task = task or trial.task
+    if task is None:
+        raise EvaluationError(f'trial {trial.name!r} has no task: give --task, one of '
+                              + ', '.join(TASKS))
+    if trial.ankle_torque is None:
+        raise EvaluationError(f'trial {trial.name!r} has no reference ankle_torque to compare')
+    result = predict_batch(params, trial.sample_rate, trial.emg_ta, trial.emg_gas,
+                           trial.ankle_angle, envelope=trial.is_envelope)
+    window = window_slice(trial.time, eval_range, field='--eval-range', min_samples=10)
+    grf = None if trial.grf_vertical is None else np.asarray(trial.grf_vertical)[window]
+    return evaluate_torque(
+        trial.name, task, trial.sample_rate, np.asarray(trial.ankle_torque)[window],
+        result.torque[window], angle=np.asarray(trial.ankle_angle)[window], grf_vertical=grf,
+        time_range=f'{trial.time[window.start]:g}:{trial.time[window.stop - 1]:g}')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='evaluate', description='Evaluate the ankle torque predicted by the EMG-driven '
+        'musculoskeletal model against the reference torque (Shah et al., Table II, Fig. 2).')
+    parser.add_argument('trials', nargs='+', type=Path, metavar='TRIAL',
+                        help='CSV, OpenSim .sto/.mot file or directory, or rosbag2 bag')
+    parser.add_argument('--params', type=Path, required=True,
+                        help='model parameters, ROS 2 parameter YAML')
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
+                      help='the EMG columns are MVC-normalised envelopes')
+    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
+                      help='the EMG columns are raw EMG in V')
+    parser.add_argument('--task', choices=TASKS,
+                        help="task of every trial (default: each trial's own)")
+    parser.add_argument('--eval-range', metavar='T0:T1',
+                        help='evaluate the samples with T0 <= t < T1 (s; an end may be empty)')
+    parser.add_argument('--json', type=Path, help='write the results as JSON')
+    parser.add_argument('--markdown', type=Path, help='write the results table as Markdown')
+    parser.add_argument('--figures', type=Path, metavar='DIR',
+                        help='write a Fig. 2-style PNG per task into DIR')
+    parser.add_argument('--columns', default='',
+                        help='trial field=column name overrides, e.g. emg_ta=TA,ankle_angle=angle')
+    parser.add_argument('--debug', action='store_true', help='show tracebacks')
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Do the work of ``evaluate``; returns the exit code. Raises ValueError / OSError."""
+    params = load_yaml(args.params)
+    eval_range = (WHOLE if args.eval_range is None
+                  else parse_time_range(args.eval_range, field='--eval-range'))
+    columns = parse_columns(args.columns) or None
+    trials = [load_trial(path, envelope=args.envelope, columns=columns) for path in args.trials]
+    evaluations = [evaluate_trial(trial, params, args.task, eval_range) for trial in trials]
+    tasks = pool_by_task(evaluations)
+    table = markdown_table(evaluations + [t for t in tasks if len(evaluations) > len(tasks)])
+    print(table, end='')
+    if args.markdown is not None:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(f'Parameters: `{args.params}`\n\n{table}')
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            'params': str(args.params), 'trials': [e.to_dict() for e in evaluations],
+            'tasks': [t.to_dict() for t in tasks]}, indent=2) + '\n')
+    if args.figures is not None:
+        for task in tasks:
+            path = save_comparison_figure(
+                args.figures / f'{task.task}.png', task.reference, task.predicted,
+                title=f'{task.task}: {task.name}', r2=task.r2, nrmse=task.nrmse,
+                paper=TABLE_II.get(task.task))
+            print(f'figure: {path}')
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse ``argv``, evaluate, print ``error: ...`` and return 2 on bad input."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except (ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
