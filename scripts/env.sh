@@ -35,6 +35,8 @@ done
 
 export EMG_ANKLE_ROOT="$_emg_ankle_root"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# Lab Streaming Layer (EMG systems): discovery on this machine only, unless the user set one.
+export LSLAPICFG=${LSLAPICFG:-$_emg_ankle_root/config/lsl_api.cfg}
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 # Python output unbuffered, so logs of background nodes arrive in order.
 export PYTHONUNBUFFERED=1

@@ -17,6 +17,10 @@ from pathlib import Path
 from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
+# QoS of in-test subscriptions: reliable and deep enough that a test never drops a message.
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+PROBE_QOS = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
 INSTALL = Path(os.environ.get('EMG_ANKLE_INSTALL', ROOT / 'install'))
 CONFIG = ROOT / 'config'
 
@@ -109,8 +113,9 @@ class RosGraph:
         if self._context is None:
             self._context = Context()
             rclpy.init(context=self._context, domain_id=self.domain_id)
-            from rclpy.executors import SingleThreadedExecutor
-            self._executor = SingleThreadedExecutor(context=self._context)
+            from vsem_driver.runtime import make_executor
+            # the project's executor: the single-threaded one cannot keep up with 1 kHz topics
+            self._executor = make_executor(context=self._context)
         node = rclpy.create_node(name, context=self._context)
         self._executor.add_node(node)
         self._nodes.append(node)

@@ -1,0 +1,32 @@
+# Settings of the emg_ankle_control nodes (the model parameters are in msk_params.yaml).
+# ROS 2 parameter file: `--ros-args --params-file config/graph.yaml`.
+emg_acquisition_node:
+  ros__parameters:
+    source: synthetic            # synthetic | file | lsl
+    channel_names: [tibialis_anterior, gastrocnemius_medialis]
+    samples_per_packet: 1        # samples per channel per message (1 at 1 kHz works)
+    loop: true                   # start again at the end of a synthetic / file recording
+    rate_factor: 1.0             # file / synthetic replay speed (1 = real time)
+    publish_intact: true         # also publish the recording's intact-side angle / torque
+    start_after_subscribers: 0   # synthetic / file: start once /emg/raw has this many subscribers
+    synthetic_task: standing_on_toes   # sit_to_stand | standing_on_toes | squatting | seated
+    synthetic_seed: 1
+    sample_rate: 1000.0          # Hz, synthetic source only (100 .. 4000)
+    file_path: ''                # file source: CSV, OpenSim .sto/.mot, OpenSim trial folder or bag
+    file_emg: auto               # file source: auto (raw for CSV, envelopes for OpenSim) | raw | envelope
+    lsl_stream_name: ''          # lsl source: stream name (empty: first stream of lsl_stream_type)
+    lsl_stream_type: EMG
+    lsl_channel_indices: [0, 1]  # lsl source: indices of the TA and GAS channels
+    lsl_resolve_timeout: 10.0    # s
+
+activation_node:
+  ros__parameters:
+    dorsiflexor_channel: tibialis_anterior
+    plantarflexor_channel: gastrocnemius_medialis
+    input: auto                  # auto (follow is_envelope) | raw | envelope
+
+msk_node:
+  ros__parameters:
+    angle_source: prosthesis     # prosthesis (/prosthesis/state, closed loop) | intact (/intact/joint_states)
+    angle_sync: latest           # latest | stamp (pair each EMG sample with the angle of its time)
+    max_angle_age: 0.05          # s; an older angle means no torque command (driver watchdog takes over)

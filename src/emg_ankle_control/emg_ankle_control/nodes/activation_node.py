@@ -1,0 +1,240 @@
+"""``activation_node``: raw EMG (or envelopes) -> muscle activation of the two virtual muscles.
+
+Subscribes ``/emg/raw`` (``EmgSamples``), runs the EMG processing of paper II.B (high-pass,
+rectification, moving average, MVC normalisation) and the activation dynamics of eqs. 1-2 from
+``emg_ankle_control.model``, and publishes ``/emg/activation`` (``MuscleActivation``), one
+message per EMG packet.
+
+Packets with NaN / inf samples are dropped (never propagated) and counted; a jump of the
+sequence counter is counted as lost packets, an older sequence number (reordered packet) is
+dropped. Both show on ``/diagnostics``.
+
+Service ``~/calibrate_mvc`` (``CalibrateMvc``): collects the raw EMG for the given time while the
+user flexes each muscle maximally three times, takes per channel the mean of the three highest
+clear envelope peaks, refuses a result with fewer than three clear peaks, and optionally writes
+the values back into the parameter YAML (``parameter_file``). While it collects, no activation is
+published, so the MSK node sends no torque and the driver's watchdog holds the device in its safe
+state: a maximal contraction must not drive the prosthesis.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+
+from emg_ankle_control.model import activation as model_activation
+from emg_ankle_control.model import emg as model_emg
+from emg_ankle_control.model import parameters as model_parameters
+from emg_ankle_control.nodes.common import (
+    DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS, TOPIC_ACTIVATION, TOPIC_RAW_EMG,
+    Health, ModelParameterGuard, declare_model_parameters, declare_node_parameters,
+    refuse_unknown_overrides)
+from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
+from emg_ankle_msgs.srv import CalibrateMvc
+from vsem_driver.runtime import NodeConfigurationError, run_node
+
+NODE_DEFAULTS = {
+    'dorsiflexor_channel': DORSIFLEXOR_CHANNEL,
+    'plantarflexor_channel': PLANTARFLEXOR_CHANNEL,
+    # 'auto': follow each packet's is_envelope flag; 'raw' / 'envelope': refuse the other kind.
+    'input': 'auto',
+    # The parameter YAML that calibrate_mvc writes back to (empty: writing is refused).
+    'parameter_file': '',
+}
+INPUT_MODES = ('auto', 'raw', 'envelope')
+MAX_CALIBRATION_S = 120.0
+
+
+class ActivationNode(Node):
+    def __init__(self):
+        super().__init__('activation_node')
+        self.settings = declare_node_parameters(self, NODE_DEFAULTS)
+        refuse_unknown_overrides(self, NODE_DEFAULTS)
+        if self.settings['input'] not in INPUT_MODES:
+            raise NodeConfigurationError(
+                f'input = {self.settings["input"]!r} is not allowed: use one of {INPUT_MODES}')
+        self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
+                                         self._check_node_parameters)
+        self.health = Health(self, 'activation_node')
+        self._sample_rate = None
+        self._last_sequence = None
+        self._resume_after = -math.inf  # drop packets acquired before this time (calibration)
+        self.publisher = self.create_publisher(MuscleActivation, TOPIC_ACTIVATION, STREAM_QOS)
+        self.create_subscription(EmgSamples, TOPIC_RAW_EMG, self.on_emg, STREAM_QOS)
+        self.create_service(CalibrateMvc, '~/calibrate_mvc', self.on_calibrate)
+
+    # -- parameters ------------------------------------------------------------------------
+    def _check_node_parameters(self, changes) -> str:
+        for change in changes:
+            if change.name == 'input' and change.value not in INPUT_MODES:
+                return f'input = {change.value!r} is not allowed: use one of {INPUT_MODES}'
+        return ''
+
+    def _rebuild(self, params: model_parameters.MskParameters) -> None:
+        """New parameters: restart the filters at the next packet (their state is per rate)."""
+        del params
+        self._sample_rate = None
+
+    def _ensure_filters(self, sample_rate: float) -> None:
+        if sample_rate != self._sample_rate:
+            params = self.guard.params
+            self.emg_processor = model_emg.EmgProcessor(params, sample_rate)
+            self.activation_dynamics = model_activation.ActivationDynamics(params, sample_rate)
+            self._sample_rate = sample_rate
+
+    # -- the stream ------------------------------------------------------------------------
+    def _channels(self, msg: EmgSamples) -> np.ndarray | None:
+        """The (2, n) block of the dorsiflexor and plantarflexor channels, or None if absent."""
+        names = list(msg.channel_names)
+        n = msg.samples_per_channel
+        data = np.asarray(msg.data, dtype=float)
+        if n < 1 or data.size != n * len(names):
+            self.health.count('malformed_packets')
+            return None
+        try:
+            rows = [names.index(self.settings['dorsiflexor_channel']),
+                    names.index(self.settings['plantarflexor_channel'])]
+        except ValueError:
+            self.health.count('missing_channel_packets')
+            self.health.set(DiagnosticStatus.ERROR,
+                            f'EMG packet has channels {names}, needs '
+                            f'{self.settings["dorsiflexor_channel"]} and '
+                            f'{self.settings["plantarflexor_channel"]}')
+            return None
+        return data.reshape(len(names), n)[rows]
+
+    def on_emg(self, msg: EmgSamples) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if stamp < self._resume_after:
+            return
+        if self._last_sequence is not None:
+            if msg.sequence <= self._last_sequence:
+                self.health.count('reordered_packets_dropped')
+                return
+            if msg.sequence > self._last_sequence + 1:
+                self.health.count('lost_packets', msg.sequence - self._last_sequence - 1)
+                self.health.set(DiagnosticStatus.WARN, 'EMG packets lost (sequence gap)')
+        self._last_sequence = msg.sequence
+        block = self._channels(msg)
+        if block is None:
+            return
+        if not np.all(np.isfinite(block)):
+            self.health.count('nonfinite_packets_dropped')
+            self.health.set(DiagnosticStatus.WARN, 'EMG packet with NaN/inf samples dropped')
+            return
+        mode = self.settings['input']
+        if mode != 'auto' and msg.is_envelope != (mode == 'envelope'):
+            self.health.count('wrong_kind_packets_dropped')
+            self.health.set(DiagnosticStatus.ERROR,
+                            f'input = {mode} but the packet has is_envelope = {msg.is_envelope}')
+            return
+        if not msg.sample_rate > 0:
+            self.health.count('malformed_packets')
+            return
+        self._ensure_filters(msg.sample_rate)
+        envelope = block if msg.is_envelope else self.emg_processor.process(block)
+        neural, activation = self.activation_dynamics.process(envelope)
+        out = MuscleActivation(header=msg.header, sequence=msg.sequence,
+                               sample_rate=msg.sample_rate,
+                               samples_per_channel=msg.samples_per_channel)
+        out.envelope_dorsiflexor = envelope[0].tolist()
+        out.envelope_plantarflexor = envelope[1].tolist()
+        out.neural_dorsiflexor = neural[0].tolist()
+        out.neural_plantarflexor = neural[1].tolist()
+        out.activation_dorsiflexor = activation[0].tolist()
+        out.activation_plantarflexor = activation[1].tolist()
+        self.publisher.publish(out)
+        self.health.count('packets')
+
+    # -- MVC calibration -------------------------------------------------------------------
+    def _collect_raw(self, duration: float) -> tuple[np.ndarray, float]:
+        """Take every raw EMG packet for ``duration`` s from a subscription of its own.
+
+        The executor is single-threaded and a service callback cannot be deferred, so the
+        collection waits on its own wait set (as ``rclpy.wait_for_message`` does).
+        """
+        subscription = self.create_subscription(EmgSamples, TOPIC_RAW_EMG, lambda _: None,
+                                                STREAM_QOS)
+        blocks, sample_rate = [], None
+        wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+        deadline = time.monotonic() + duration
+        try:
+            while time.monotonic() < deadline and self.context.ok():
+                wait_set.clear_entities()
+                wait_set.add_subscription(subscription.handle)
+                wait_set.wait(int(0.05 * 1e9))
+                while True:
+                    taken = subscription.handle.take_message(EmgSamples, False)
+                    if taken is None:
+                        break
+                    msg = taken[0]
+                    block = self._channels(msg)
+                    if block is None or msg.is_envelope or not np.all(np.isfinite(block)):
+                        continue
+                    sample_rate = msg.sample_rate
+                    blocks.append(block)
+        finally:
+            self.destroy_subscription(subscription)
+        if not blocks:
+            return np.empty((2, 0)), 0.0
+        return np.concatenate(blocks, axis=1), sample_rate
+
+    def on_calibrate(self, request: CalibrateMvc.Request, response: CalibrateMvc.Response):
+        if not 0 < request.duration <= MAX_CALIBRATION_S:
+            response.success = False
+            response.message = (f'duration = {request.duration} s is outside (0, '
+                                f'{MAX_CALIBRATION_S}] s')
+            return response
+        self.health.set(DiagnosticStatus.WARN, 'MVC calibration running: no activation output')
+        raw, sample_rate = self._collect_raw(request.duration)
+        self._resume_after = self.get_clock().now().nanoseconds * 1e-9
+        self._sample_rate = None  # restart the filters on the live stream
+        self._last_sequence = None
+        if raw.shape[1] == 0:
+            response.success = False
+            response.message = f'no raw EMG on {TOPIC_RAW_EMG} during {request.duration} s'
+            self.health.set(DiagnosticStatus.ERROR, response.message)
+            return response
+        try:
+            mvc = model_emg.mvc_from_recording(raw, sample_rate, self.guard.params)
+        except ValueError as error:
+            response.success = False
+            response.message = str(error)
+            self.health.set(DiagnosticStatus.ERROR, f'MVC calibration refused: {error}')
+            return response
+        response.mvc_dorsiflexor, response.mvc_plantarflexor = float(mvc[0]), float(mvc[1])
+        new = {'emg.mvc_dorsiflexor': response.mvc_dorsiflexor,
+               'emg.mvc_plantarflexor': response.mvc_plantarflexor}
+        from rclpy.parameter import Parameter
+        result = self.set_parameters([Parameter(k, value=v) for k, v in new.items()])
+        if not all(r.successful for r in result):
+            response.success = False
+            response.message = '; '.join(r.reason for r in result if not r.successful)
+            return response
+        response.success = True
+        response.message = (f'MVC tibialis anterior {response.mvc_dorsiflexor:.6g} V, '
+                            f'gastrocnemius {response.mvc_plantarflexor:.6g} V '
+                            f'from {raw.shape[1] / sample_rate:.1f} s')
+        if request.write_yaml:
+            path = self.settings['parameter_file']
+            if not path:
+                response.success = False
+                response.message += '; not written: parameter_file is not set'
+                return response
+            model_parameters.write_yaml(self.guard.params, path,
+                                        header_comment='MVC values written by calibrate_mvc')
+            response.message += f'; written to {path}'
+        self.health.set(DiagnosticStatus.OK, response.message)
+        return response
+
+
+def main(args=None) -> int:
+    return run_node(ActivationNode, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

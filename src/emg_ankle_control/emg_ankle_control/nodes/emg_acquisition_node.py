@@ -1,0 +1,223 @@
+"""``emg_acquisition_node``: publishes the tibialis anterior and gastrocnemius EMG on ``/emg/raw``.
+
+Packets of ``samples_per_packet`` samples per channel (1 at 1 kHz works), stamped with the
+acquisition time of their first sample and a sequence counter. Sources (parameter ``source``):
+
+- ``synthetic``: the project's virtual subject (``emg_ankle_control.synthetic``), seeded, looped;
+- ``file``: a trial file (CSV / OpenSim ``.sto``/``.mot`` / OpenSim trial folder / bag, as
+  ``predict`` reads it) replayed in real time, or faster / slower with ``rate_factor``;
+- ``lsl``: a Lab Streaming Layer inlet (Delsys, Noraxon, OpenBCI, ... stream over LSL).
+
+For ``synthetic`` and ``file`` the node is the acquisition clock: sample k is stamped
+``t0 + k / (sample_rate * rate_factor)`` and published when that time has come (late timer ticks
+are caught up, nothing is skipped). These sources also publish the trial's intact-side ankle angle
+and torque on ``/intact/joint_states`` (one message per packet, the packet's last sample, sent
+before the packet), so the open-loop task and replay tests have their reference angle. The clock
+starts at the first timer tick, or once ``/emg/raw`` has ``start_after_subscribers`` subscribers.
+``msg.sample_rate`` is always the recording's rate; with ``rate_factor`` != 1 the stamps follow
+the wall clock.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from emg_ankle_control.model.msk import AngleVelocityEstimator
+from emg_ankle_control.nodes.common import (
+    ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
+    TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, Health, declare_node_parameters,
+    nanoseconds_to_stamp, refuse_unknown_overrides)
+from emg_ankle_msgs.msg import EmgSamples
+from vsem_driver.runtime import NodeConfigurationError, run_node
+
+NODE_DEFAULTS = {
+    'source': 'synthetic',
+    'channel_names': [DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL],
+    'samples_per_packet': 1,
+    'loop': True,
+    'rate_factor': 1.0,
+    'publish_intact': True,
+    # synthetic / file: start the clock only once /emg/raw has this many subscribers (0: at once)
+    'start_after_subscribers': 0,
+    # synthetic
+    'synthetic_task': 'standing_on_toes',
+    'synthetic_seed': 1,
+    'sample_rate': 1000.0,  # Hz, synthetic only (file: the file's rate; lsl: the stream's)
+    # file
+    'file_path': '',
+    # what the file's EMG columns hold: auto (the format's default: raw for CSV, envelopes for
+    # OpenSim, as recorded for bags), raw, envelope
+    'file_emg': 'auto',
+    # lsl
+    'lsl_stream_name': '',
+    'lsl_stream_type': 'EMG',
+    'lsl_channel_indices': [0, 1],  # the TA and GAS channels of the LSL stream
+    'lsl_resolve_timeout': 10.0,  # s
+}
+SOURCES = ('synthetic', 'file', 'lsl')
+FILE_EMG = {'auto': None, 'raw': False, 'envelope': True}
+MAX_SAMPLE_RATE = 4000.0
+SETTLE_NS = 500_000_000  # start_after_subscribers: wait 0.5 s more once they are there
+
+
+class ArraySource:
+    """A whole recording in memory: raw EMG (or envelopes), angle, velocity and torque."""
+
+    def __init__(self, emg: np.ndarray, sample_rate: float, is_envelope: bool,
+                 angle: np.ndarray, torque: np.ndarray | None, loop: bool):
+        self.emg = np.asarray(emg, dtype=float)
+        self.sample_rate = float(sample_rate)
+        self.is_envelope = is_envelope
+        self.angle = np.asarray(angle, dtype=float)
+        self.velocity = AngleVelocityEstimator(self.sample_rate).process(self.angle)
+        self.torque = None if torque is None else np.asarray(torque, dtype=float)
+        self.loop = loop
+
+    @property
+    def length(self) -> int:
+        return self.emg.shape[1]
+
+    def indices(self, first: int, count: int) -> np.ndarray | None:
+        """Sample indices of samples ``first .. first+count-1`` of the stream, or None at the end."""
+        idx = np.arange(first, first + count)
+        if self.loop:
+            return idx % self.length
+        return idx if idx[-1] < self.length else None
+
+
+def _synthetic_source(settings: dict) -> ArraySource:
+    from emg_ankle_control import synthetic
+    trial = synthetic.generate_trial(settings['synthetic_task'], seed=settings['synthetic_seed'],
+                                     sample_rate=settings['sample_rate'])
+    return ArraySource(trial.emg, trial.sample_rate, False, trial.ankle_angle,
+                       trial.ankle_torque, settings['loop'])
+
+
+def _file_source(settings: dict) -> ArraySource:
+    from emg_ankle_control.trial_io import TrialError, load_trial
+    if settings['file_emg'] not in FILE_EMG:
+        raise NodeConfigurationError(
+            f'file_emg = {settings["file_emg"]!r} is not allowed: use one of {tuple(FILE_EMG)}')
+    if not settings['file_path']:
+        raise NodeConfigurationError('source = file needs file_path (a trial file or folder)')
+    try:
+        trial = load_trial(settings['file_path'], envelope=FILE_EMG[settings['file_emg']])
+    except (TrialError, OSError, ValueError) as error:
+        raise NodeConfigurationError(f'file_path = {settings["file_path"]}: {error}') from None
+    return ArraySource(np.vstack([trial.emg_ta, trial.emg_gas]), trial.sample_rate,
+                       trial.is_envelope, trial.ankle_angle, trial.ankle_torque,
+                       settings['loop'])
+
+
+class EmgAcquisitionNode(Node):
+    def __init__(self):
+        super().__init__('emg_acquisition_node')
+        self.settings = s = declare_node_parameters(self, NODE_DEFAULTS)
+        refuse_unknown_overrides(self, NODE_DEFAULTS)
+        if s['source'] not in SOURCES:
+            raise NodeConfigurationError(
+                f'source = {s["source"]!r} is not allowed: use one of {SOURCES}')
+        if not 1 <= s['samples_per_packet'] <= 1000:
+            raise NodeConfigurationError(
+                f'samples_per_packet = {s["samples_per_packet"]} is outside [1, 1000]')
+        if not 0.01 <= s['rate_factor'] <= 100.0:
+            raise NodeConfigurationError(f'rate_factor = {s["rate_factor"]} is outside [0.01, 100]')
+        if len(s['channel_names']) != 2:
+            raise NodeConfigurationError(
+                f'channel_names = {s["channel_names"]} must name 2 channels (TA, GAS)')
+        if s['source'] == 'synthetic' and not 100.0 <= s['sample_rate'] <= MAX_SAMPLE_RATE:
+            raise NodeConfigurationError(
+                f'sample_rate = {s["sample_rate"]} Hz is outside [100, {MAX_SAMPLE_RATE}] Hz')
+        self.health = Health(self, 'emg_acquisition_node')
+        self.publisher = self.create_publisher(EmgSamples, TOPIC_RAW_EMG, STREAM_QOS)
+        self.intact_publisher = self.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES,
+                                                      STREAM_QOS)
+        self.sequence = 0
+        self.samples_sent = 0
+        if s['source'] == 'lsl':
+            from emg_ankle_control.nodes.lsl_source import LslSource
+            self.lsl = LslSource(s['lsl_stream_name'], s['lsl_stream_type'],
+                                 s['lsl_channel_indices'], s['lsl_resolve_timeout'])
+            self.source = None
+            self.create_timer(0.002, self.on_lsl_tick)
+            return
+        self.source = _synthetic_source(s) if s['source'] == 'synthetic' else _file_source(s)
+        if self.source.sample_rate > MAX_SAMPLE_RATE:
+            raise NodeConfigurationError(
+                f'the source\'s sample rate {self.source.sample_rate} Hz is above '
+                f'{MAX_SAMPLE_RATE} Hz')
+        self.clock_rate = self.source.sample_rate * s['rate_factor']
+        self.t0 = None  # set at the first tick that may publish
+        period = s['samples_per_packet'] / self.clock_rate
+        self.timer = self.create_timer(period, self.on_tick)
+
+    # -- synthetic / file ------------------------------------------------------------------
+    def on_tick(self) -> None:
+        n = self.settings['samples_per_packet']
+        now = self.get_clock().now().nanoseconds
+        if self.t0 is None:
+            wanted = self.settings['start_after_subscribers']
+            if self.publisher.get_subscription_count() < wanted:
+                return
+            # the subscribers' side of the discovery may lag ours: give it SETTLE_NS
+            settle = SETTLE_NS if wanted > 0 else 0
+            self.t0 = now + settle - round(n * 1e9 / self.clock_rate)
+        if now < self.t0:
+            return
+        # every packet whose last sample's time has come
+        due = math.floor((now - self.t0) * 1e-9 * self.clock_rate / n + 1e-9)
+        while self.sequence < due:
+            idx = self.source.indices(self.samples_sent, n)
+            if idx is None:
+                self.get_logger().info(f'end of the recording after {self.samples_sent} samples')
+                self.timer.cancel()
+                self.health.set(self.health.level, 'end of the recording')
+                return
+            first_stamp = self._sample_time(self.samples_sent)
+            if self.settings['publish_intact']:
+                self._publish_intact(self._sample_time(self.samples_sent + n - 1), idx[-1])
+            self._publish(first_stamp, self.source.emg[:, idx], self.source.sample_rate,
+                          self.source.is_envelope)
+
+    def _sample_time(self, k: int) -> int:
+        """Acquisition time of sample ``k`` of the stream, ns."""
+        return self.t0 + round(k * 1e9 / self.clock_rate)
+
+    def _publish_intact(self, stamp: int, index: int) -> None:
+        msg = JointState(name=[ANKLE_JOINT], position=[float(self.source.angle[index])],
+                         velocity=[float(self.source.velocity[index])])
+        if self.source.torque is not None:
+            msg.effort = [float(self.source.torque[index])]
+        msg.header.stamp = nanoseconds_to_stamp(stamp)
+        self.intact_publisher.publish(msg)
+
+    def _publish(self, first_stamp: int, block: np.ndarray, sample_rate: float,
+                 is_envelope: bool) -> None:
+        msg = EmgSamples(sequence=self.sequence, sample_rate=sample_rate,
+                         channel_names=list(self.settings['channel_names']),
+                         samples_per_channel=block.shape[1], is_envelope=is_envelope,
+                         data=block.ravel().tolist())
+        msg.header.stamp = nanoseconds_to_stamp(first_stamp)
+        msg.header.frame_id = self.settings['source']
+        self.publisher.publish(msg)
+        self.sequence += 1
+        self.samples_sent += block.shape[1]
+        self.health.count('packets')
+
+    # -- lsl -------------------------------------------------------------------------------
+    def on_lsl_tick(self) -> None:
+        n = self.settings['samples_per_packet']
+        now_ros = self.get_clock().now().nanoseconds
+        for first_stamp, block in self.lsl.packets(n, now_ros):
+            self._publish(first_stamp, block, self.lsl.sample_rate, False)
+
+
+def main(args=None) -> int:
+    return run_node(EmgAcquisitionNode, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

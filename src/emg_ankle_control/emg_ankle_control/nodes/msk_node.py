@@ -1,0 +1,210 @@
+"""``msk_node``: muscle activation + ankle angle -> ankle torque command (paper eqs. 3-12).
+
+Subscribes ``/emg/activation`` and the ankle angle, evaluates the Hill-type muscle model of
+``emg_ankle_control.model`` and publishes ``/ankle/torque_command`` (``AnkleTorque``, one per
+activation packet, computed at the packet's last sample) and ``/msk/state`` (``MskState``).
+
+Angle source (parameter ``angle_source``):
+- ``prosthesis`` (default, the closed loop): the encoder angle and velocity of
+  ``/prosthesis/state``, the newest one received;
+- ``intact``: ``/intact/joint_states`` (joint ``ankle``), the intact-side angle, for the open-loop
+  seated task and for replaying a trial.
+
+Angle pairing (parameter ``angle_sync``): ``latest`` uses the newest angle received; ``stamp``
+pairs every EMG sample with the newest angle stamped at or before it, waiting until the angle
+stream has reached the sample's time (replay of a recorded trial reproduces ``predict`` exactly).
+
+A stale angle (older than ``max_angle_age`` s, or no angle yet) means no command is published,
+so the driver's watchdog takes the device to its safe state. Runtime parameter changes are
+validated by the model's schema; refused changes leave the running model untouched.
+"""
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from emg_ankle_control.model import msk as model_msk
+from emg_ankle_control.nodes.common import (
+    ANKLE_JOINT, STREAM_QOS, TOPIC_ACTIVATION, TOPIC_INTACT_JOINT_STATES, TOPIC_MSK_STATE,
+    TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, Health, ModelParameterGuard,
+    declare_model_parameters, declare_node_parameters, refuse_unknown_overrides,
+    nanoseconds_to_stamp, stamp_to_nanoseconds)
+from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
+from vsem_driver.runtime import NodeConfigurationError, run_node
+
+NODE_DEFAULTS = {
+    'angle_source': 'prosthesis',
+    'angle_sync': 'latest',
+    'max_angle_age': 0.05,  # s
+}
+ANGLE_SOURCES = ('prosthesis', 'intact')
+ANGLE_SYNCS = ('latest', 'stamp')
+ANGLE_BUFFER = 4096  # angle samples kept for stamp pairing (4 s at 1 kHz)
+STAMP_TOLERANCE = 1000  # ns: an angle stamped within 1 us of an EMG sample belongs to it
+MUSCLE_STATE_FIELDS = tuple(MuscleState.get_fields_and_field_types())
+
+
+class MskNode(Node):
+    def __init__(self):
+        super().__init__('msk_node')
+        self.settings = declare_node_parameters(self, NODE_DEFAULTS)
+        refuse_unknown_overrides(self, NODE_DEFAULTS)
+        reason = self._check_node_parameters_values(self.settings)
+        if reason:
+            raise NodeConfigurationError(reason)
+        self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
+                                         self._check_node_parameters)
+        self.model = model_msk.MuscleModel(self.guard.params)
+        self.health = Health(self, 'msk_node')
+        # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
+        self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
+        self._pending: collections.deque = collections.deque()
+        self.torque_publisher = self.create_publisher(AnkleTorque, TOPIC_TORQUE_COMMAND,
+                                                      STREAM_QOS)
+        self.state_publisher = self.create_publisher(MskState, TOPIC_MSK_STATE, STREAM_QOS)
+        self.create_subscription(MuscleActivation, TOPIC_ACTIVATION, self.on_activation,
+                                 STREAM_QOS)
+        if self.settings['angle_source'] == 'prosthesis':
+            self.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE,
+                                     self.on_prosthesis_state, STREAM_QOS)
+        else:
+            self.create_subscription(JointState, TOPIC_INTACT_JOINT_STATES, self.on_joint_state,
+                                     STREAM_QOS)
+
+    # -- parameters ------------------------------------------------------------------------
+    @staticmethod
+    def _check_node_parameters_values(values: dict) -> str:
+        if values.get('angle_source', 'prosthesis') not in ANGLE_SOURCES:
+            return f'angle_source = {values["angle_source"]!r} is not allowed: use one of {ANGLE_SOURCES}'
+        if values.get('angle_sync', 'latest') not in ANGLE_SYNCS:
+            return f'angle_sync = {values["angle_sync"]!r} is not allowed: use one of {ANGLE_SYNCS}'
+        age = values.get('max_angle_age', 0.05)
+        if not isinstance(age, (int, float)) or not 0 < age <= 1.0:
+            return f'max_angle_age = {age} s is outside (0, 1] s'
+        return ''
+
+    def _check_node_parameters(self, changes) -> str:
+        values = {c.name: c.value for c in changes}
+        if 'angle_source' in values:
+            return 'angle_source cannot change at run time: restart the node'
+        reason = self._check_node_parameters_values(values)
+        if not reason:
+            self.settings.update({k: v for k, v in values.items() if k in NODE_DEFAULTS})
+        return reason
+
+    def _rebuild(self, params) -> None:
+        self.model = model_msk.MuscleModel(params)
+
+    # -- angle input -----------------------------------------------------------------------
+    def on_prosthesis_state(self, msg: ProsthesisState) -> None:
+        self._add_angle(stamp_to_nanoseconds(msg.header.stamp), msg.ankle_angle, msg.ankle_velocity)
+
+    def on_joint_state(self, msg: JointState) -> None:
+        try:
+            index = list(msg.name).index(ANKLE_JOINT)
+        except ValueError:
+            self.health.count('joint_states_without_ankle')
+            return
+        velocity = msg.velocity[index] if len(msg.velocity) > index else 0.0
+        self._add_angle(stamp_to_nanoseconds(msg.header.stamp), msg.position[index], velocity)
+
+    def _add_angle(self, stamp: int, angle: float, velocity: float) -> None:
+        if not (np.isfinite(angle) and np.isfinite(velocity)):
+            self.health.count('nonfinite_angles_dropped')
+            return
+        self._angles.append((stamp, angle, velocity, time.monotonic()))
+        if self.settings['angle_sync'] == 'stamp':
+            self._process_pending()
+
+    # -- activation -> torque --------------------------------------------------------------
+    def on_activation(self, msg: MuscleActivation) -> None:
+        if self.settings['angle_sync'] == 'stamp':
+            self._pending.append((msg, time.monotonic()))
+            self._process_pending()
+            return
+        if not self._angles or time.monotonic() - self._angles[-1][3] > self.settings['max_angle_age']:
+            self._stale('no fresh ankle angle: no torque command')
+            return
+        _, angle, velocity, _ = self._angles[-1]
+        self._publish(msg, angle, velocity)
+
+    def _process_pending(self) -> None:
+        """Stamp pairing: compute every activation packet whose angle has arrived."""
+        while self._pending:
+            msg, received = self._pending[0]
+            last_sample = _last_sample_time(msg)
+            if self._angles and self._angles[-1][0] >= last_sample - STAMP_TOLERANCE:
+                self._pending.popleft()
+                angle, velocity = self._angle_at(last_sample + STAMP_TOLERANCE)
+                if angle is None:
+                    self._stale('no ankle angle at or before the EMG sample time')
+                    continue
+                self._publish(msg, angle, velocity)
+            elif time.monotonic() - received > self.settings['max_angle_age']:
+                self._pending.popleft()
+                self._stale('ankle angle late by more than max_angle_age: no torque command')
+            else:
+                return
+
+    def _angle_at(self, stamp: int):
+        for sample_stamp, angle, velocity, _ in reversed(self._angles):
+            if sample_stamp <= stamp:
+                return angle, velocity
+        return None, None
+
+    def _stale(self, text: str) -> None:
+        self.health.count('commands_withheld_stale_angle')
+        self.health.set(DiagnosticStatus.WARN, text)
+
+    def _publish(self, msg: MuscleActivation, angle: float, velocity: float) -> None:
+        n = msg.samples_per_channel
+        if n < 1 or len(msg.activation_dorsiflexor) != n or len(msg.activation_plantarflexor) != n:
+            self.health.count('malformed_activation')
+            return
+        sample = self.model.evaluate(msg.activation_dorsiflexor[-1],
+                                     msg.activation_plantarflexor[-1], angle, velocity)
+        torque = float(sample.torque)
+        if not np.isfinite(torque):
+            self.health.count('nonfinite_torque_withheld')
+            self.health.set(DiagnosticStatus.ERROR, 'model torque is not finite: withheld')
+            return
+        stamp = nanoseconds_to_stamp(_last_sample_time(msg))
+        command = AnkleTorque(sequence=msg.sequence, torque=torque,
+                              dorsiflexor_torque=float(sample.dorsiflexor_torque),
+                              plantarflexor_torque=float(sample.plantarflexor_torque),
+                              ankle_angle=float(angle), ankle_velocity=float(velocity))
+        command.header.stamp = stamp
+        command.header.frame_id = msg.header.frame_id
+        self.torque_publisher.publish(command)
+        state = MskState(sequence=msg.sequence, ankle_angle=float(angle),
+                         ankle_velocity=float(velocity))
+        state.header = command.header
+        state.dorsiflexor = _muscle_state(sample.dorsiflexor)
+        state.plantarflexor = _muscle_state(sample.plantarflexor)
+        self.state_publisher.publish(state)
+        self.health.count('commands')
+        if self.health.level != DiagnosticStatus.OK:
+            self.health.set(DiagnosticStatus.OK, 'ok')
+
+
+def _last_sample_time(msg: MuscleActivation) -> int:
+    """Acquisition time (ns) of the last EMG sample of an activation packet."""
+    return (stamp_to_nanoseconds(msg.header.stamp)
+            + round((msg.samples_per_channel - 1) * 1e9 / msg.sample_rate))
+
+
+def _muscle_state(values) -> MuscleState:
+    return MuscleState(**{name: float(getattr(values, name)) for name in MUSCLE_STATE_FIELDS})
+
+
+def main(args=None) -> int:
+    return run_node(MskNode, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

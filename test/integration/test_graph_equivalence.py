@@ -1,0 +1,116 @@
+"""The live graph, fed from a file, computes the same numbers as the offline tools.
+
+Real processes: ``emg_acquisition_node`` (file source) -> ``activation_node`` -> ``msk_node``
+(intact angle, stamp pairing), started from their installed executables, over loopback DDS.
+The test records every message and compares it, message by message, with the batch pipeline of
+the model library (what ``predict`` runs) on the same file.
+"""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from emg_ankle_control.model import msk, parameters
+from emg_ankle_control.nodes.common import stamp_to_nanoseconds
+from emg_ankle_control.trial_io import load_trial
+from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
+from rosgraph import CONFIG, PROBE_QOS, ROOT
+
+pytestmark = pytest.mark.integration
+WALKING = ROOT.parent / 'shared' / 'data' / 'ceinms-rt-subject06-walk36'
+PARAMS = CONFIG / 'msk_params.yaml'
+
+
+def _raw_emg_csv(path, seconds=2.0, rate=1000.0, seed=3):
+    """A raw-EMG trial: noise bursts on both channels and a slow ankle movement."""
+    rng = np.random.default_rng(seed)
+    time = np.arange(int(seconds * rate)) / rate
+    burst_ta = 0.5 + 0.5 * np.sin(2 * np.pi * 0.7 * time)
+    burst_gas = 0.5 + 0.5 * np.cos(2 * np.pi * 0.9 * time)
+    emg_ta = 1e-3 * burst_ta * rng.standard_normal(time.size)
+    emg_gas = 2e-3 * burst_gas * rng.standard_normal(time.size)
+    angle = 0.2 * np.sin(2 * np.pi * 0.5 * time)
+    with open(path, 'w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['time', 'emg_ta', 'emg_gas', 'ankle_angle'])
+        for row in zip(time, emg_ta, emg_gas, angle):
+            writer.writerow([repr(float(v)) for v in row])
+    return path
+
+
+def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
+    """Start the three nodes on ``trial_path``; return the recorded messages by topic."""
+    received = {'raw': [], 'activation': [], 'torque': []}
+    probe = ros_graph.node()
+    probe.create_subscription(EmgSamples, '/emg/raw', received['raw'].append, PROBE_QOS)
+    probe.create_subscription(MuscleActivation, '/emg/activation', received['activation'].append,
+                              PROBE_QOS)
+    probe.create_subscription(AnkleTorque, '/ankle/torque_command', received['torque'].append,
+                              PROBE_QOS)
+    common = ('--ros-args', '--params-file', str(PARAMS))
+    ros_graph.start('emg_ankle_control', 'msk_node', *common,
+                    '-p', 'angle_source:=intact', '-p', 'angle_sync:=stamp',
+                    '-p', 'max_angle_age:=1.0')
+    ros_graph.start('emg_ankle_control', 'activation_node', *common)
+    # every link of the chain is discovered before the recording starts (then, reliable QoS
+    # delivers every message); the acquisition also waits for its two subscribers
+    assert ros_graph.spin_until(lambda: probe.count_subscribers('/emg/activation') >= 2
+                                and probe.count_publishers('/ankle/torque_command') >= 1
+                                and probe.count_subscribers('/intact/joint_states') >= 1,
+                                timeout=20.0), 'the graph did not connect'
+    ros_graph.spin_for(0.5)
+    ros_graph.start('emg_ankle_control', 'emg_acquisition_node', *common,
+                    '-p', 'source:=file', '-p', f'file_path:={trial_path}', '-p', 'loop:=false',
+                    '-p', 'start_after_subscribers:=2', *extra_acquisition)
+    done = ros_graph.spin_until(lambda: len(received['torque']) >= expected, timeout=60.0,
+                                check=('msk_node', 'activation_node'))
+    ros_graph.spin_for(0.5)
+    assert done, (f'{len(received["torque"])} of {expected} torque commands arrived\n'
+                  f'{ros_graph.log("msk_node")[-2000:]}')
+    return received
+
+
+def _check_against_batch(received, trial, envelope, rate_factor=1.0):
+    params = parameters.load_yaml(PARAMS)
+    batch = msk.predict_batch(params, trial.sample_rate, trial.emg_ta, trial.emg_gas,
+                              trial.ankle_angle, envelope=envelope)
+    n = len(trial)
+    raw, activation, torque = received['raw'], received['activation'], received['torque']
+    assert [m.sequence for m in raw] == list(range(n))
+    assert [m.sequence for m in torque] == list(range(n))
+    # stamps: acquisition time of the sample, 1 / sample_rate apart
+    stamps = np.array([stamp_to_nanoseconds(m.header.stamp) for m in raw])
+    np.testing.assert_allclose(np.diff(stamps), 1e9 / (trial.sample_rate * rate_factor), atol=1)
+    np.testing.assert_array_equal([stamp_to_nanoseconds(m.header.stamp) for m in torque], stamps)
+    np.testing.assert_array_equal([m.data[0] for m in raw], trial.emg_ta)
+    np.testing.assert_allclose([m.activation_dorsiflexor[0] for m in activation],
+                               batch.activation_dorsiflexor, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([m.activation_plantarflexor[0] for m in activation],
+                               batch.activation_plantarflexor, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([m.torque for m in torque], batch.torque, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([m.ankle_angle for m in torque], trial.ankle_angle, atol=0)
+    assert np.ptp(batch.torque) > 1.0, 'the trial must exercise the model (torque varies)'
+
+
+def test_real_walking_envelopes_match_predict(ros_graph):
+    """Real data (envelopes, 100 Hz), replayed 5x faster: torque equal to predict to 1e-9 N*m."""
+    full = load_trial(WALKING)
+    seconds = 8.0
+    n = int(seconds * full.sample_rate)
+    received = _run_graph(ros_graph, WALKING, n, ('-p', 'rate_factor:=5.0'))
+    trial = type(full)(**{**full.__dict__, **{
+        k: getattr(full, k)[:n] for k in ('time', 'emg_ta', 'emg_gas', 'ankle_angle',
+                                           'ankle_torque', 'grf_vertical')}})
+    for key in received:
+        del received[key][n:]
+    _check_against_batch(received, trial, envelope=True, rate_factor=5.0)
+
+
+def test_raw_emg_csv_matches_predict(ros_graph, tmp_path):
+    """Raw EMG at 1 kHz, one sample per message, real time: filters, activation and torque."""
+    path = _raw_emg_csv(tmp_path / 'raw.csv')
+    trial = load_trial(path, envelope=False)
+    received = _run_graph(ros_graph, path, len(trial))
+    _check_against_batch(received, trial, envelope=False)
