@@ -1,0 +1,25 @@
+# ROS 2 parameters of vsem_driver_node (docs/safety.md, docs/vsem_protocol.md).
+#   vsem_driver_node --ros-args --params-file config/vsem_driver.yaml
+# Floats must be written with a decimal point (ROS parameter types are strict).
+# This file is for the simulated VSeM / demo (loopback bus, autostart). For the real device use
+# can_interface: socketcan, can_channel: can0, autostart: false (enable through the lifecycle
+# services and ~/set_enabled).
+vsem_driver_node:
+  ros__parameters:
+    can_interface: remote                   # socketcan | remote (loopback server) | virtual
+    can_channel: ws://127.0.0.1:54701/      # can0 for socketcan; URL of can_loopback_server
+    protocol_file: ''                       # '' = built-in protocol (= config/vsem_protocol.yaml)
+    autostart: true                         # configure at start, activate once the device is heard
+    autostart_timeout: 5.0                  # s, how long autostart waits for the device
+    tick_rate: 200.0                        # Hz, watchdog / timeout checks; period <= timeouts / 4
+    # Timeouts are sized for Python processes on a shared, loaded computer (stalls of 50-100 ms
+    # were seen on the 2-core test machine); on a dedicated host they can be halved.
+    safety:
+      max_torque: 120.0                     # N*m, saturation of the torque sent (+-)
+      command_limit: 400.0                  # N*m, |command| above: rejected + FAULT_INVALID_COMMAND
+      max_torque_rate: 2000.0               # N*m/s, rate limit of the torque sent
+      command_timeout: 0.2                  # s, watchdog (no fresh command while enabled)
+      min_ankle_angle: -0.52                # rad (-30 deg, plantarflexion), range of motion
+      max_ankle_angle: 0.35                 # rad (+20 deg, dorsiflexion), range of motion
+      device_heartbeat_timeout: 0.2         # s, no device heartbeat -> FAULT_HEARTBEAT
+      state_timeout: 0.1                    # s, no device state frame -> FAULT_STALE_STATE

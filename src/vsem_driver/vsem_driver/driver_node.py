@@ -1,0 +1,448 @@
+"""vsem_driver_node: ROS 2 lifecycle CAN driver of the VSeM ankle prosthesis.
+
+Lifecycle (docs/safety.md, docs/vsem_protocol.md):
+
+- ``on_configure`` reads the parameters (safety limits, protocol file, bus), opens the bus,
+  starts the frame reader thread and the tick timer, and puts the device in the safe state
+  (zero torque, disable). The host heartbeat runs from here until the bus is closed.
+- ``on_activate`` asks the safety layer to enable (refused, and the transition fails, while a
+  cause persists: no device heartbeat, a device fault, ...). The enable frame goes out with the
+  first fresh torque command.
+- ``on_deactivate`` / ``on_cleanup`` / ``on_shutdown`` / ``on_error`` (and destroying the node)
+  bring the device to the safe state; all but deactivate also close the bus.
+- ``autostart`` (parameter) configures at start-up and activates as soon as the device is heard
+  (within ``autostart_timeout``); the lifecycle services work as usual.
+
+Data path: each fresh ``/ankle/torque_command`` -> :class:`~vsem_driver.safety.SafetySupervisor`
+-> one torque frame. A frame reader thread decodes the device frames and publishes
+``/prosthesis/state`` and ``/prosthesis/joint_states`` on every state frame (lowest latency, no
+polling); a tick timer runs the watchdog and the device timeouts and sends the host heartbeat.
+``~/set_enabled`` enables (clearing latched faults whose cause is gone) or disables.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import can
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from emg_ankle_msgs.srv import SetEnabled
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from . import protocol as proto
+from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
+                              values)
+from .runtime import run_node
+from .safety import (SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput,
+                     describe_faults)
+from .transport import BusReader, TransportError, open_bus
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+JOINT = 'ankle'
+DIAGNOSTICS_PERIOD_S = 1.0
+# Classes of SocketCAN error frames (linux/can/error.h), for the fault text.
+_ERROR_CLASSES = {0x1: 'tx timeout', 0x2: 'lost arbitration', 0x4: 'controller problem',
+                  0x8: 'protocol violation', 0x10: 'transceiver status', 0x20: 'no ACK',
+                  0x40: 'bus-off', 0x80: 'bus error', 0x100: 'controller restarted'}
+
+_SAFETY_DESCRIPTIONS = {
+    'max_torque': 'saturation of the torque sent, N*m',
+    'command_limit': 'commands with |torque| above this are rejected and latched, N*m',
+    'max_torque_rate': 'rate limit of the torque sent, N*m/s',
+    'command_timeout': 'watchdog: longest time without a fresh command while enabled, s',
+    'min_ankle_angle': 'range of motion, lower limit, rad (clinical, + dorsiflexion)',
+    'max_ankle_angle': 'range of motion, upper limit, rad (clinical, + dorsiflexion)',
+    'device_heartbeat_timeout': 'longest time without a device heartbeat frame, s',
+    'state_timeout': 'longest time without a device state frame, s',
+}
+
+PARAMETERS = {
+    **BUS_PARAMETERS,
+    'autostart': (False, 'configure at start-up and activate when the device is heard'),
+    'autostart_timeout': (5.0, 'autostart waits this long for the device before giving up, s'),
+    'tick_rate': (200.0, 'rate of the watchdog / timeout checks, Hz; its period must be at most '
+                         'a quarter of every timeout'),
+    **dataclass_table(SafetyLimits, 'safety', _SAFETY_DESCRIPTIONS),
+}
+
+
+def error_frame_text(message: can.Message) -> str:
+    """Fault text of a CAN error frame (SocketCAN error classes in the identifier)."""
+    classes = [name for bit, name in _ERROR_CLASSES.items() if message.arbitration_id & bit]
+    return (f'CAN error frame 0x{message.arbitration_id:X} '
+            f'({", ".join(classes) or "unspecified"})')
+
+
+class VsemDriverNode(LifecycleNode):
+    """The lifecycle driver: torque commands in, CAN frames out, device state published."""
+
+    def __init__(self, **kwargs):
+        super().__init__('vsem_driver_node', **kwargs)
+        declare_parameters(self, PARAMETERS)
+        # Guards the supervisor and the bus between the executor thread and the reader thread.
+        self._lock = threading.RLock()
+        self._bus: can.BusABC | None = None
+        self._reader: BusReader | None = None
+        self._protocol: proto.Protocol | None = None
+        self._supervisor: SafetySupervisor | None = None
+        self._tick_timer = None
+        self._autostart_timer = None
+        self._active = False
+        self._reset_device_view()
+
+        self._state_pub = self.create_publisher(ProsthesisState, '/prosthesis/state', QOS)
+        self._joint_pub = self.create_publisher(JointState, '/prosthesis/joint_states', QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(AnkleTorque, '/ankle/torque_command', self._on_torque_command,
+                                 QOS)
+        self.create_service(SetEnabled, '~/set_enabled', self._on_set_enabled)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        if self.get_parameter('autostart').value:
+            self._autostart_phase = 'configure'
+            self._autostart_timer = self.create_timer(0.05, self._autostart_step)
+
+    def _reset_device_view(self) -> None:
+        self._device_counters: dict[type, int] = {}
+        self._state = proto.DeviceState(0.0, 0.0, 0)
+        self._loadcell = proto.DeviceLoadcell(0.0, 0.0, 0)
+        self._status = proto.DeviceStatus(False, True, 0, 0)
+        self._torque_counter = 0
+        self._heartbeat_counter = 0
+        self._enable_sent: bool | None = None   # None: unknown, the safe state is sent
+        self._commanded_torque = 0.0
+        self._output = TorqueOutput(0.0, False, 0, '')
+        self._reported_faults = 0
+        self._next_heartbeat = 0.0
+        self._next_diagnostics = 0.0
+
+    # -- parameters --------------------------------------------------------------------------
+    def _limits(self, overrides=None) -> SafetyLimits:
+        return SafetyLimits(**group(values(self, [n for n in PARAMETERS if n.startswith(
+            'safety.')], overrides), 'safety'))
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        if self._bus is not None:
+            return SetParametersResult(
+                successful=False, reason='parameters are read on configure: clean up the node, '
+                                         'set them, configure again')
+        try:
+            self._limits({p.name: p.value for p in parameters})
+        except SafetyLimitsError as error:
+            return SetParametersResult(successful=False, reason=f'safety.{error}')
+        return SetParametersResult(successful=True)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        params = values(self, PARAMETERS)
+        try:
+            limits = self._limits()
+            protocol = proto.load_protocol(params['protocol_file'])
+            tick_period = 1.0 / params['tick_rate'] if params['tick_rate'] > 0 else float('inf')
+            shortest = min(limits.command_timeout, limits.device_heartbeat_timeout,
+                           limits.state_timeout)
+            if tick_period > shortest / 4:
+                raise ValueError(f'tick_rate = {params["tick_rate"]:g} Hz is outside '
+                                 f'[{4 / shortest:g}, 10000] Hz (period <= shortest timeout / 4)')
+            bus = open_bus(params['can_interface'], params['can_channel'])
+        except SafetyLimitsError as error:
+            self.get_logger().error(f'configure failed: safety.{error}')
+            return TransitionCallbackReturn.FAILURE
+        except (proto.ProtocolError, TransportError, ValueError) as error:
+            self.get_logger().error(f'configure failed: {error}')
+            return TransitionCallbackReturn.FAILURE
+        now = time.monotonic()
+        with self._lock:
+            self._protocol = protocol
+            self._heartbeat_period = 1.0 / protocol.host_heartbeat.rate_hz
+            self._supervisor = SafetySupervisor(limits, now)
+            self._reset_device_view()
+            self._bus = bus
+            self._apply(now, self._supervisor.tick(now))
+        self._reader = BusReader(bus, self._on_frame, self._on_bus_error, name='vsem-can-reader')
+        self._tick_timer = self.create_timer(tick_period, self._on_tick)
+        self.get_logger().info(f'configured: {params["can_interface"]} {params["can_channel"]}, '
+                               f'{limits}')
+        return super().on_configure(state)
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        now = time.monotonic()
+        with self._lock:
+            granted, text = self._supervisor.request_enable(now)
+            self._apply(now, self._supervisor.tick(now))
+        if not granted:
+            self.get_logger().error(f'activate failed: {text}')
+            return TransitionCallbackReturn.FAILURE
+        self._active = True
+        self.get_logger().info(f'active: {text}')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        now = time.monotonic()
+        with self._lock:
+            self._apply(now, self._supervisor.request_disable(now))
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_error(state)
+
+    def destroy_node(self):
+        self._release()
+        super().destroy_node()
+
+    def _release(self) -> None:
+        """Safe state (zero torque, disable), then stop the reader and close the bus."""
+        self._active = False
+        if self._bus is None:
+            return
+        now = time.monotonic()
+        with self._lock:
+            self._apply(now, self._supervisor.request_disable(now))
+        if self._tick_timer is not None:
+            self._tick_timer.cancel()
+            self.destroy_timer(self._tick_timer)
+            self._tick_timer = None
+        self._reader.stop()
+        with self._lock:
+            bus, self._bus = self._bus, None
+        try:
+            bus.shutdown()
+        except can.CanError as error:
+            self.get_logger().warning(f'CAN bus shutdown: {error}')
+        self.get_logger().info('bus closed, device left in the safe state')
+
+    def _autostart_step(self) -> None:
+        # The phase, not only the destroyed timer, ends autostart: the events executor may
+        # still deliver a timer event queued before the timer was destroyed.
+        if self._autostart_phase == 'done':
+            return
+        if self._autostart_phase == 'configure':
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                self.get_logger().error('autostart: configure failed, staying unconfigured')
+                self._stop_autostart()
+                return
+            self._autostart_phase = 'activate'
+            self._autostart_deadline = time.monotonic() + \
+                self.get_parameter('autostart_timeout').value
+            return
+        now = time.monotonic()
+        with self._lock:
+            causes = self._supervisor.persisting_causes(now) if self._supervisor else ['cleaned up']
+        if not causes:
+            self._stop_autostart()
+            self.trigger_activate()
+        elif now > self._autostart_deadline:
+            self._stop_autostart()
+            self.get_logger().error(f'autostart: device not ready, staying inactive: '
+                                    f'{"; ".join(causes)}')
+
+    def _stop_autostart(self) -> None:
+        self._autostart_phase = 'done'
+        self._autostart_timer.cancel()
+        self.destroy_timer(self._autostart_timer)
+        self._autostart_timer = None
+
+    # -- commands and service (executor thread) ----------------------------------------------
+    def _on_torque_command(self, msg: AnkleTorque) -> None:
+        if not self._active:
+            return
+        now = time.monotonic()
+        with self._lock:
+            self._apply(now, self._supervisor.on_command(now, msg.torque), torque_frame=True)
+
+    def _on_set_enabled(self, request, response):
+        if not self._active:
+            response.success = False
+            response.message = 'refused: the node is not active (configure and activate it)'
+            return response
+        now = time.monotonic()
+        with self._lock:
+            if request.enable:
+                response.success, response.message = self._supervisor.request_enable(now)
+                self._apply(now, self._supervisor.tick(now))
+            else:
+                self._apply(now, self._supervisor.request_disable(now))
+                response.success = True
+                response.message = 'disabled: safe state (zero torque, motor disabled)'
+        self.get_logger().info(f'set_enabled({request.enable}): {response.message}')
+        self._publish_state()
+        return response
+
+    def _on_tick(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if self._bus is None:
+                return
+            self._apply(now, self._supervisor.tick(now))
+            if now >= self._next_heartbeat:
+                self._next_heartbeat = max(self._next_heartbeat + self._heartbeat_period, now)
+                self._send(now, proto.HostHeartbeat(self._heartbeat_counter))
+                self._heartbeat_counter = proto.next_counter(self._heartbeat_counter)
+                if not self._output.enable:
+                    self._send_safe_state(now)   # repeated while in the safe state
+        if now >= self._next_diagnostics:
+            self._next_diagnostics = now + DIAGNOSTICS_PERIOD_S
+            self._publish_diagnostics()
+
+    # -- frames in (reader thread) -----------------------------------------------------------
+    def _on_frame(self, message: can.Message) -> None:
+        now = time.monotonic()
+        if message.is_error_frame:
+            with self._lock:
+                self._apply(now, self._supervisor.on_can_error(now, error_frame_text(message)))
+            return
+        try:
+            frame = proto.decode(self._protocol, message)
+            if isinstance(frame, proto.HOST_FRAMES):
+                raise proto.UnknownFrameError(
+                    f'{proto.frame_name(type(frame))} (0x{message.arbitration_id:03X}) sent by '
+                    f'another host: the VSeM bus must have one host')
+            proto.check_counter(self._protocol, frame, self._device_counters.get(type(frame)))
+        except proto.ProtocolError as error:
+            self._device_counters.clear()   # resynchronise on the next frames
+            with self._lock:
+                self._apply(now, self._supervisor.on_can_error(now, f'malformed frame: {error}'))
+            return
+        self._device_counters[type(frame)] = frame.counter
+        supervisor = self._supervisor
+        with self._lock:
+            if isinstance(frame, proto.DeviceState):
+                self._state = frame
+                output = supervisor.on_device_state(now, frame.angle, frame.velocity)
+            elif isinstance(frame, proto.DeviceLoadcell):
+                self._loadcell = frame
+                output = supervisor.tick(now)
+            elif isinstance(frame, proto.DeviceStatus):
+                self._status = frame
+                output = supervisor.on_device_status(
+                    now, frame.enabled, frame.fault_bits,
+                    self._protocol.describe_device_faults(frame.fault_bits))
+            else:
+                output = supervisor.on_device_heartbeat(now)
+            self._apply(now, output)
+        if isinstance(frame, proto.DeviceState):
+            self._publish_state()
+
+    def _on_bus_error(self, error: Exception) -> None:
+        now = time.monotonic()
+        self.get_logger().error(f'CAN bus failed: {error}')
+        with self._lock:
+            self._apply(now, self._supervisor.on_can_error(now, f'CAN bus failed: {error}',
+                                                           bus_closed=True))
+        self._publish_state()
+
+    # -- frames out (under the lock) ---------------------------------------------------------
+    def _send(self, now: float, frame) -> bool:
+        if self._bus is None:
+            return False
+        try:
+            self._bus.send(proto.encode(self._protocol, frame))
+        except can.CanError as error:
+            self._supervisor.on_can_error(now, f'CAN send failed: {error}')
+            return False
+        return True
+
+    def _send_torque(self, now: float, torque: float) -> bool:
+        sent = self._send(now, proto.TorqueCommand(torque, self._torque_counter))
+        self._torque_counter = proto.next_counter(self._torque_counter)
+        if sent:
+            self._commanded_torque = torque
+        return sent
+
+    def _send_safe_state(self, now: float) -> None:
+        self._send_torque(now, 0.0)
+        self._send(now, proto.EnableCommand(False))
+        self._enable_sent = False
+
+    def _apply(self, now: float, output: TorqueOutput, torque_frame: bool = False) -> None:
+        """Make the device do what ``output`` says: enable / safe-state frames, torque frame."""
+        if output.enable:
+            if not self._enable_sent:
+                self._enable_sent = self._send(now, proto.EnableCommand(True))
+            if torque_frame:
+                self._send_torque(now, output.torque_to_send)
+            if self._supervisor.faults:          # a send failed: the CAN fault is latched
+                output = self._supervisor.tick(now)
+        if not output.enable and self._enable_sent is not False:
+            self._send_safe_state(now)
+            output = self._supervisor.tick(now)
+        self._output = output
+        if output.faults != self._reported_faults:
+            new = output.faults & ~self._reported_faults
+            self._reported_faults = output.faults
+            if new:
+                self.get_logger().error(f'safe state: {describe_faults(new)}: {output.text}')
+            self._publish_diagnostics()
+            self._publish_state()   # also when the device frames have stopped
+
+    # -- topics out --------------------------------------------------------------------------
+    def _publish_state(self) -> None:
+        with self._lock:
+            state, loadcell, status = self._state, self._loadcell, self._status
+            output, commanded = self._output, self._commanded_torque
+        stamp = self.get_clock().now().to_msg()
+        msg = ProsthesisState()
+        msg.header.stamp = stamp
+        msg.header.frame_id = JOINT
+        msg.ankle_angle = state.angle
+        msg.ankle_velocity = state.velocity
+        msg.loadcell_torque = loadcell.torque
+        msg.motor_current = loadcell.current
+        msg.commanded_torque = commanded if output.enable else 0.0
+        msg.enabled = status.enabled
+        msg.safe_state = output.safe_state
+        msg.device_fault_bits = status.fault_bits
+        msg.driver_fault_bits = output.faults
+        msg.fault_text = output.text
+        self._state_pub.publish(msg)
+        joint = JointState()
+        joint.header.stamp = stamp
+        joint.name = [JOINT]
+        joint.position = [state.angle]
+        joint.velocity = [state.velocity]
+        joint.effort = [loadcell.torque]
+        self._joint_pub.publish(joint)
+
+    def _publish_diagnostics(self) -> None:
+        output = self._output
+        status = DiagnosticStatus()
+        status.name = 'vsem_driver_node: prosthesis'
+        status.hardware_id = 'vsem'
+        if output.faults:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f'safe state: {describe_faults(output.faults)}: {output.text}'
+        elif output.safe_state:
+            status.level = DiagnosticStatus.WARN
+            mode = self._supervisor.mode.value if self._supervisor else 'unconfigured'
+            status.message = f'safe state: motor disabled ({mode})'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'enabled'
+        status.values = [
+            KeyValue(key='driver_faults', value=describe_faults(output.faults)),
+            KeyValue(key='device_faults', value=self._protocol.describe_device_faults(
+                self._status.fault_bits) if self._protocol else ''),
+            KeyValue(key='device_enabled', value=str(self._status.enabled)),
+            KeyValue(key='commanded_torque', value=f'{self._commanded_torque:.3f}'),
+        ]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self._diagnostics_pub.publish(array)
+
+
+def main(args=None) -> int:
+    return run_node(VsemDriverNode, args=args)

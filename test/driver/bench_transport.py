@@ -1,0 +1,104 @@
+"""Benchmark of the loopback CAN transport (not a test): latency and ordering at 1 kHz.
+
+Starts ``can_loopback_server`` on a free 127.0.0.1 port and three clients in separate processes:
+two peers that each send one frame per millisecond for ``--seconds`` and receive the other's
+frames, and a recorder that only receives (the test's third-party view). Each frame carries a
+16-bit sequence number and the sender's CLOCK_MONOTONIC in microseconds, so the receiver measures
+the one-way latency on the same clock. Prints p50 / p99 / max latency, frames lost and frames out
+of order for every receiving client.
+
+    source scripts/env.sh && python test/driver/bench_transport.py --seconds 10
+"""
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SERVER = ROOT / 'install' / 'vsem_driver' / 'lib' / 'vsem_driver' / 'can_loopback_server'
+PAYLOAD = struct.Struct('<HQ')  # sequence, monotonic microseconds (6 significant bytes)
+
+
+def _now_us() -> int:
+    return time.monotonic_ns() // 1000
+
+
+def _client(url: str, arbitration_id: int | None, seconds: float, rate: float, queue) -> None:
+    from vsem_driver.transport import open_bus
+    import can
+    bus = open_bus('remote', url)
+    received: dict[int, list] = {}
+    period = 1.0 / rate
+    start = time.monotonic() + 0.5
+    next_send = start
+    seq = 0
+    stop = start + seconds
+    while True:
+        now = time.monotonic()
+        if now >= stop + 0.3:
+            break
+        if arbitration_id is not None and now >= next_send and now < stop:
+            data = PAYLOAD.pack(seq & 0xFFFF, _now_us())[:8]
+            bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
+            seq += 1
+            next_send += period
+        timeout = max(0.0, min(next_send - time.monotonic(), 0.01)) \
+            if arbitration_id is not None else 0.01
+        message = bus.recv(timeout)
+        while message is not None:
+            t = _now_us()
+            sequence, sent = PAYLOAD.unpack(bytes(message.data) + b'\0\0')
+            received.setdefault(message.arbitration_id, []).append((sequence, t - sent))
+            message = bus.recv(0)
+    bus.shutdown()
+    queue.put((arbitration_id, received, seq))
+
+
+def _summary(name: str, frames: list, sent: int) -> str:
+    sequences = np.array([s for s, _ in frames])
+    latency_ms = np.array([d for _, d in frames]) / 1000.0
+    out_of_order = int(np.sum(np.diff(sequences.astype(np.int64)) % 65536 != 1))
+    return (f'{name}: {len(frames)}/{sent} frames, out of order {out_of_order}, latency p50 '
+            f'{np.percentile(latency_ms, 50):.3f} ms, p99 {np.percentile(latency_ms, 99):.3f} ms,'
+            f' max {latency_ms.max():.3f} ms')
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=10.0)
+    parser.add_argument('--rate', type=float, default=1000.0)
+    args = parser.parse_args()
+    server = subprocess.Popen([str(SERVER), '--port', '0', '--lifetime', str(args.seconds + 20)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        url = server.stdout.readline().split()[-1]
+        queue = multiprocessing.Queue()
+        processes = [multiprocessing.Process(target=_client,
+                                             args=(url, ident, args.seconds, args.rate, queue))
+                     for ident in (0x110, 0x020, None)]
+        for process in processes:
+            process.start()
+        results = [queue.get(timeout=args.seconds + 15) for _ in processes]
+        for process in processes:
+            process.join(5)
+        sent = {ident: count for ident, _, count in results}
+        print(f'loopback transport, {args.rate:g} Hz each way, {args.seconds:g} s, {url}')
+        for ident, received, _ in results:
+            who = f'client 0x{ident:03X}' if ident is not None else 'recorder'
+            for source, frames in sorted(received.items()):
+                print(_summary(f'{who} <- 0x{source:03X}', frames, sent[source]))
+    finally:
+        server.terminate()
+        server.wait(5)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,269 @@
+"""Driver + simulated VSeM + loopback bus as separate processes: the closed loop and every
+safety rule under injected faults, judged from the CAN frames a third client recorded.
+
+Each case checks, frame by frame, that no torque frame exceeds ``safety.max_torque``, and that
+the safe state (a zero torque frame, then a disable frame) is on the bus within one watchdog
+period (``safety.command_timeout``) of the fault.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from vsem_harness import CONFIG
+
+from vsem_driver import protocol as proto
+from vsem_driver import safety
+
+pytestmark = pytest.mark.timeout(60)
+
+DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())
+LIMITS = safety.SafetyLimits(**DRIVER['vsem_driver_node']['ros__parameters']['safety'])
+WATCHDOG = LIMITS.command_timeout
+SIM = yaml.safe_load((CONFIG / 'vsem_sim.yaml').read_text())['vsem_sim_node']['ros__parameters']
+JOINT_STIFFNESS = SIM['model']['joint_stiffness']
+# A stiff grip of the user (human coupling toward an intact angle of 0) keeps the ankle inside
+# its range of motion while the motor pushes hard.
+GRIP = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
+
+
+def assert_torque_frames_within_limits(vsem) -> None:
+    for _, frame in vsem.torque_frames():
+        assert abs(frame.torque) <= LIMITS.max_torque + PROTOCOL_QUANTUM
+
+
+PROTOCOL_QUANTUM = proto.Protocol().scales.torque / 2
+
+
+def enable_and_stream(vsem, torque_of_time, seconds: float = 0.4) -> float:
+    """Stream commands until the device reports its motor enabled; returns the stream start."""
+    start = vsem.stream(torque_of_time)
+    assert vsem.spin_until(
+        lambda: any(f.enabled for _, f in vsem.recorder.of(proto.DeviceStatus, start)), 5), \
+        vsem.evidence(start)
+    vsem.spin(seconds)
+    return start
+
+
+def assert_safe_state_within_watchdog(vsem, t_fault: float, fault_bit: int) -> None:
+    assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_fault) is not None,
+                           2 * WATCHDOG + 1.0), vsem.evidence(t_fault)
+    t_safe = vsem.first_safe_state_after(t_fault)
+    assert t_safe - t_fault <= WATCHDOG, f'safe state {1e3 * (t_safe - t_fault):.1f} ms after'
+    # ...and the driver says why
+    assert vsem.spin_until(
+        lambda: vsem.states and vsem.last_state().driver_fault_bits & fault_bit, 2.0)
+    state = vsem.last_state()
+    assert state.safe_state and state.fault_text
+    # nothing but zero torque after the safe state
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
+    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_safe) if f.enable]
+    assert_torque_frames_within_limits(vsem)
+
+
+def test_closed_loop_torque_profile(vsem):
+    # N*m, Hz: the angle stays within the range of motion; well below the joint's resonance
+    amplitude, frequency = 8.0, 0.5
+
+    def profile(t):
+        return amplitude * math.sin(2 * math.pi * frequency * t)
+    start = vsem.stream(profile)
+    vsem.spin(2.5)
+    stop = vsem.stop_stream()
+    vsem.spin(WATCHDOG / 2)   # the last frames arrive; the watchdog has not fired yet
+    enable = [t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable]
+    assert enable, vsem.evidence(start)
+    # every fresh command became one torque frame, in order (aligned on the last command)
+    frames = [f for _, f in vsem.torque_frames(enable[0])]
+    published = [torque for t, torque in vsem.published if t >= start]
+    assert len(published) * 0.9 <= len(frames) <= len(published)
+    streamed = published[len(published) - len(frames):]
+    # equal to the command, but for the rate limit catching up after commands that arrived in
+    # a burst (2000 N*m/s against a profile changing at most 25 N*m/s)
+    assert np.allclose([f.torque for f in frames][1:], streamed[1:], atol=0.5)
+    assert np.median(np.abs(np.array([f.torque for f in frames]) - streamed)) <= PROTOCOL_QUANTUM
+    counters = np.array([f.counter for f in frames])
+    assert np.all(np.diff(counters) % 256 == 1)
+    # the device angle and loadcell come back on /prosthesis/state and follow the torque
+    states = [(t, s) for t, s in vsem.states if enable[0] + 0.5 <= t <= stop]
+    angle = np.array([s.ankle_angle for _, s in states])
+    loadcell = np.array([s.loadcell_torque for _, s in states])
+    commanded = np.array([s.commanded_torque for _, s in states])
+    assert len(states) > 300
+    assert np.corrcoef(angle, commanded)[0, 1] > 0.9
+    assert np.corrcoef(loadcell, commanded)[0, 1] > 0.9
+    slope = np.polyfit(commanded, angle, 1)[0]
+    assert slope == pytest.approx(1.0 / JOINT_STIFFNESS, rel=0.3)   # quasi-static joint spring
+    assert all(s.driver_fault_bits == 0 and not s.safe_state for _, s in states)
+    assert_torque_frames_within_limits(vsem)
+
+
+def test_watchdog_and_recovery_only_on_request(vsem):
+    start = enable_and_stream(vsem, lambda t: 5.0)
+    stop = vsem.stop_stream()
+    # no disable frame while commands flowed
+    t_enable = min(t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable)
+    assert not [t for t, f in vsem.recorder.of(proto.EnableCommand, t_enable)
+                if not f.enable and t < stop]
+    vsem.spin(2 * WATCHDOG + 0.2)
+    last_command = max(t for t, f in vsem.torque_frames() if f.torque != 0.0)
+    assert_safe_state_within_watchdog(vsem, last_command + WATCHDOG, safety.FAULT_WATCHDOG)
+    # latched: fresh commands alone do not re-enable
+    t_fault = time.monotonic()
+    vsem.stream(lambda t: 5.0)
+    vsem.spin(0.3)
+    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_fault) if f.enable]
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_fault))
+    # the enable service clears it: the cause (no commands) is gone
+    t_enabled = time.monotonic()
+    response = vsem.set_enabled(True)
+    assert response.success, response.message
+    vsem.spin(0.3)
+    assert [f for _, f in vsem.recorder.of(proto.EnableCommand, t_enabled) if f.enable]
+    assert any(f.torque == pytest.approx(5.0) for _, f in vsem.torque_frames(t_enabled))
+    assert vsem.last_state().driver_fault_bits == 0
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, 2 * LIMITS.command_limit])
+def test_invalid_command_is_never_sent(vsem, bad):
+    enable_and_stream(vsem, lambda t: 5.0, seconds=0.2)
+    vsem.stop_stream()
+    t_fault = time.monotonic()
+    vsem.publish_command(bad)
+    vsem.stream(lambda t: 5.0)
+    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_INVALID_COMMAND)
+    assert all(math.isfinite(f.torque) for _, f in vsem.torque_frames())
+
+
+def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
+    vsem = vsem_factory(sim_args=GRIP)
+    vsem.publish_intact(0.0, 0.0, 0.0)
+    enable_and_stream(vsem, lambda t: 0.0, seconds=0.2)
+    t_step = time.monotonic()
+    vsem.stream(lambda t: 1.5 * LIMITS.max_torque)    # above max_torque, below command_limit
+    vsem.spin(0.8)
+    vsem.stream(lambda t: 0.0)
+    vsem.spin(0.2)
+    frames = vsem.torque_frames(t_step)
+    torques = np.array([f.torque for _, f in frames])
+    times = np.array([t for t, _ in frames])
+    # saturated, never above max_torque, reached and held
+    assert torques.max() == pytest.approx(LIMITS.max_torque, abs=PROTOCOL_QUANTUM)
+    # rate limited: a ramp of several frames both ways; each step bounded by the rate times the
+    # frame interval (plus the scheduling jitter of two processes, 20 ms)
+    ramp_frames = LIMITS.max_torque / (LIMITS.max_torque_rate / 200.0)
+    assert np.sum((torques > 1.0) & (torques < LIMITS.max_torque - 1.0)) >= ramp_frames
+    steps = np.abs(np.diff(torques))
+    assert np.all(steps <= LIMITS.max_torque_rate * (np.diff(times) + 0.02) + PROTOCOL_QUANTUM)
+    assert steps.max() < LIMITS.max_torque / 2
+    # and the device delivered it: loadcell near max_torque while held
+    held = [s.loadcell_torque for t, s in vsem.states if t_step + 0.4 <= t <= t_step + 0.8]
+    assert np.median(held) == pytest.approx(LIMITS.max_torque, rel=0.05)
+    assert vsem.last_state().driver_fault_bits == 0
+    assert_torque_frames_within_limits(vsem)
+
+
+def test_range_of_motion_violation_by_external_torque(vsem):
+    enable_and_stream(vsem, lambda t: 0.0, seconds=0.2)
+    vsem.publish_external(2 * JOINT_STIFFNESS * LIMITS.max_ankle_angle)   # pushes past the limit
+    assert vsem.spin_until(lambda: any(
+        f.angle > LIMITS.max_ankle_angle for _, f in vsem.recorder.of(proto.DeviceState)), 5)
+    t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceState)
+                  if f.angle > LIMITS.max_ankle_angle)
+    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_RANGE_OF_MOTION)
+    response = vsem.set_enabled(True)
+    assert not response.success and 'outside' in response.message
+    vsem.publish_external(0.0)
+    assert vsem.spin_until(lambda: abs(vsem.last_state().ankle_angle) < 0.05, 5)
+    response = vsem.set_enabled(True)
+    assert response.success, response.message
+
+
+def test_simulator_silence(vsem):
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    vsem.inject('silence')
+    vsem.spin(0.5)
+    device = [t for t, f in vsem.recorder.decoded() if isinstance(f, proto.DEVICE_FRAMES)]
+    t_fault = device[-1] + LIMITS.state_timeout
+    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_STALE_STATE)
+    response = vsem.set_enabled(True)
+    assert not response.success and 'lost' in response.message
+    vsem.inject('clear')
+    vsem.spin(0.3)
+    response = vsem.set_enabled(True)
+    assert response.success, response.message
+
+
+def test_corrupt_frames(vsem):
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    vsem.inject('corrupt')
+    assert vsem.spin_until(lambda: any(
+        isinstance(f, proto.FrameLengthError) for _, f in vsem.recorder.decoded()), 5)
+    t_fault = min(t for t, f in vsem.recorder.decoded() if isinstance(f, proto.ProtocolError))
+    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_CAN)
+    assert 'malformed' in vsem.last_state().fault_text
+
+
+def test_device_fault_bits(vsem):
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    vsem.inject('fault_bits:4')
+    assert vsem.spin_until(lambda: any(
+        f.fault_bits for _, f in vsem.recorder.of(proto.DeviceStatus)), 5)
+    t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceStatus) if f.fault_bits)
+    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_DEVICE)
+    assert vsem.last_state().device_fault_bits == 4
+    response = vsem.set_enabled(True)
+    assert not response.success and 'encoder' in response.message
+    vsem.inject('clear')
+    vsem.spin(0.2)
+    assert vsem.set_enabled(True).success
+
+
+def test_bus_server_killed(vsem):
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    t_kill = vsem.kill_server()
+    assert vsem.spin_until(lambda: vsem.states[-1][0] > t_kill and
+                           vsem.last_state().driver_fault_bits & safety.FAULT_CAN, 5)
+    t_reported = next(t for t, s in vsem.states
+                      if t > t_kill and s.driver_fault_bits & safety.FAULT_CAN)
+    assert t_reported - t_kill <= WATCHDOG
+    assert vsem.last_state().safe_state
+    response = vsem.set_enabled(True)
+    assert not response.success and 'CAN bus closed' in response.message
+    assert vsem.spin_until(lambda: 'CAN bus lost' in vsem.graph.log('vsem_sim_node'), 5)
+    assert_torque_frames_within_limits(vsem)
+
+
+def test_lifecycle_deactivate_and_process_stop_leave_the_safe_state(vsem):
+    enable_and_stream(vsem, lambda t: 4.0, seconds=0.2)
+    client = vsem.node.create_client(ChangeState, '/vsem_driver_node/change_state')
+    assert client.wait_for_service(timeout_sec=5)
+    t_request = time.monotonic()
+    future = client.call_async(ChangeState.Request(
+        transition=Transition(id=Transition.TRANSITION_DEACTIVATE)))
+    assert vsem.spin_until(future.done, 5) and future.result().success
+    assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_request) is not None, 1.0)
+    t_safe = vsem.first_safe_state_after(t_request)
+    assert t_safe - t_request <= WATCHDOG
+    # inactive: commands are ignored, the device stays disabled
+    vsem.spin(0.3)
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
+    # activate again, then stop the process: the safe state goes out before it exits
+    future = client.call_async(ChangeState.Request(
+        transition=Transition(id=Transition.TRANSITION_ACTIVATE)))
+    assert vsem.spin_until(future.done, 5) and future.result().success
+    t_active = time.monotonic()
+    vsem.spin(0.3)
+    assert any(f.torque == pytest.approx(4.0) for _, f in vsem.torque_frames(t_active))
+    vsem.stop_stream()
+    t_stop = time.monotonic()
+    assert vsem.graph.stop('vsem_driver_node', signal.SIGINT) == 0
+    vsem.check = ('vsem_sim_node', 'server')
+    assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_stop) is not None, 1.0)
+    assert 'bus closed, device left in the safe state' in vsem.graph.log('vsem_driver_node')

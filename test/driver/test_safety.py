@@ -1,0 +1,301 @@
+"""Tests of vsem_driver.safety: every rule of docs/safety.md, deterministic time."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from emg_ankle_msgs.msg import ProsthesisState
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vsem_driver import safety
+from vsem_driver.safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor
+
+LIMITS = SafetyLimits()
+TICK = 0.005   # the driver's default tick period
+
+
+def enabled_supervisor(t: float = 0.0, limits: SafetyLimits = LIMITS) -> SafetySupervisor:
+    """A supervisor whose device is alive and which has been granted enable at ``t``."""
+    supervisor = SafetySupervisor(limits, t)
+    feed_device(supervisor, t)
+    granted, reason = supervisor.request_enable(t)
+    assert granted, reason
+    return supervisor
+
+
+def feed_device(supervisor: SafetySupervisor, t: float, angle: float = 0.0) -> None:
+    supervisor.on_device_heartbeat(t)
+    supervisor.on_device_state(t, angle, 0.0)
+    supervisor.on_device_status(t, True, 0)
+
+
+def assert_safe(output, fault: int) -> None:
+    assert output.safe_state and not output.enable
+    assert output.torque_to_send == 0.0
+    assert output.faults & fault, safety.describe_faults(output.faults)
+    assert output.text
+
+
+def test_fault_bits_equal_the_message_constants():
+    for bit, name in safety.FAULT_NAMES.items():
+        assert getattr(ProsthesisState, f'FAULT_{name.upper()}') == bit
+
+
+@pytest.mark.parametrize('field, value, match', [
+    ('max_torque', 0.0, r'max_torque = 0.0 N\*m is outside \(0, 500\] N\*m'),
+    ('max_torque', math.nan, 'max_torque = nan'),
+    ('max_torque_rate', -1.0, 'max_torque_rate'),
+    ('command_timeout', 0.0, 'command_timeout'),
+    ('command_timeout', 10.0, 'command_timeout'),
+    ('min_ankle_angle', 0.1, 'min_ankle_angle'),
+    ('max_ankle_angle', -0.1, 'max_ankle_angle'),
+    ('state_timeout', math.inf, 'state_timeout'),
+    ('command_limit', 100.0, 'command_limit = 100 N\\*m is outside \\[max_torque = 120'),
+    ('max_torque', True, 'max_torque = True'),
+])
+def test_limits_refuse_nonsense_with_a_named_message(field, value, match):
+    with pytest.raises(SafetyLimitsError, match=match) as error:
+        SafetyLimits(**{field: value})
+    assert '\n' not in str(error.value)
+
+
+def test_motor_is_enabled_only_with_the_first_fresh_command():
+    supervisor = enabled_supervisor()
+    assert supervisor.mode is Mode.ARMED
+    assert supervisor.tick(0.001).safe_state
+    output = supervisor.on_command(0.002, 10.0)
+    assert output.enable and supervisor.mode is Mode.ACTIVE
+    assert output.torque_to_send == 0.0   # the rate limit starts from zero at the enable
+
+
+def test_saturation_to_max_torque():
+    supervisor = enabled_supervisor()
+    t = 0.0
+    sent = []
+    for _ in range(200):
+        t += TICK
+        feed_device(supervisor, t)
+        sent.append(supervisor.on_command(t, 150.0).torque_to_send)
+    assert max(sent) == LIMITS.max_torque
+    sent = []
+    for _ in range(200):
+        t += TICK
+        feed_device(supervisor, t)
+        sent.append(supervisor.on_command(t, -399.0).torque_to_send)
+    assert min(sent) == -LIMITS.max_torque
+    assert supervisor.faults == 0
+
+
+def test_rate_limit_ramps_a_step():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.0, 0.0)
+    t, previous, sent = 0.0, 0.0, []
+    for _ in range(20):
+        t += TICK
+        feed_device(supervisor, t)
+        output = supervisor.on_command(t, 100.0)
+        assert output.torque_to_send - previous <= LIMITS.max_torque_rate * TICK + 1e-9
+        previous = output.torque_to_send
+        sent.append(previous)
+    assert sent[0] == pytest.approx(LIMITS.max_torque_rate * TICK)
+    assert sent[-1] == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize('torque', [math.nan, math.inf, -math.inf, 400.01, -1000.0])
+def test_invalid_command_is_rejected_and_latched(torque):
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    output = supervisor.on_command(0.002, torque)
+    assert_safe(output, safety.FAULT_INVALID_COMMAND)
+    # latched: valid commands do not re-enable
+    feed_device(supervisor, 0.003)
+    assert_safe(supervisor.on_command(0.003, 5.0), safety.FAULT_INVALID_COMMAND)
+    granted, reason = supervisor.request_enable(0.004)
+    assert granted and 'invalid_command' in reason
+    assert supervisor.on_command(0.005, 5.0).enable
+
+
+def test_command_limit_itself_is_valid():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 0.0)
+    assert supervisor.on_command(0.002, LIMITS.command_limit).enable
+
+
+def test_watchdog_reaches_the_safe_state_within_one_tick_of_the_timeout():
+    supervisor = enabled_supervisor()
+    t = 0.0
+    for _ in range(10):
+        t += TICK
+        feed_device(supervisor, t)
+        assert supervisor.on_command(t, 5.0).enable
+    last_command = t
+    while t < last_command + LIMITS.command_timeout:
+        assert supervisor.tick(t).enable
+        t += TICK
+        feed_device(supervisor, t)
+    t += TICK
+    output = supervisor.tick(t)
+    assert_safe(output, safety.FAULT_WATCHDOG)
+    assert t - last_command <= LIMITS.command_timeout + 2 * TICK
+    # latched; a new command alone does not recover; the enable request does
+    assert_safe(supervisor.on_command(t + TICK, 5.0), safety.FAULT_WATCHDOG)
+    feed_device(supervisor, t + TICK)
+    assert supervisor.request_enable(t + TICK)[0]
+    assert supervisor.on_command(t + 2 * TICK, 5.0).enable
+
+
+def test_no_watchdog_while_armed_or_disabled():
+    supervisor = enabled_supervisor()
+    for k in range(1, 100):
+        feed_device(supervisor, k * TICK)
+        assert supervisor.tick(k * TICK).faults == 0
+    supervisor.request_disable(0.5)
+    for k in range(1, 100):
+        feed_device(supervisor, 0.5 + k * TICK)
+        assert supervisor.tick(0.5 + k * TICK).faults == 0
+
+
+@pytest.mark.parametrize('angle', [LIMITS.max_ankle_angle + 1e-3, LIMITS.min_ankle_angle - 1e-3])
+def test_range_of_motion(angle):
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    assert_safe(supervisor.on_device_state(0.002, angle, 0.0), safety.FAULT_RANGE_OF_MOTION)
+    granted, reason = supervisor.request_enable(0.003)
+    assert not granted and 'outside' in reason
+    feed_device(supervisor, 0.004, angle=0.0)
+    assert supervisor.request_enable(0.004)[0]
+
+
+def test_range_limits_themselves_are_allowed():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 0.0)
+    for angle in (LIMITS.min_ankle_angle, LIMITS.max_ankle_angle):
+        assert supervisor.on_device_state(0.002, angle, 0.0).faults == 0
+
+
+def test_device_heartbeat_lost():
+    supervisor = enabled_supervisor()
+    t = 0.0
+    while t < 0.3:
+        t += TICK
+        supervisor.on_device_state(t, 0.0, 0.0)   # state frames keep coming, heartbeat does not
+        output = supervisor.on_command(t, 1.0)
+        if output.safe_state:
+            break
+    assert_safe(output, safety.FAULT_HEARTBEAT)
+    assert t <= LIMITS.device_heartbeat_timeout + TICK
+    granted, reason = supervisor.request_enable(t)
+    assert not granted and 'heartbeat' in reason
+
+
+def test_state_frames_lost():
+    supervisor = enabled_supervisor()
+    t = 0.0
+    while t < 0.3:
+        t += TICK
+        supervisor.on_device_heartbeat(t)
+        output = supervisor.on_command(t, 1.0)
+        if output.safe_state:
+            break
+    assert_safe(output, safety.FAULT_STALE_STATE)
+    assert t <= LIMITS.state_timeout + TICK
+    assert not supervisor.request_enable(t)[0]
+
+
+def test_device_fault_bits():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    assert_safe(supervisor.on_device_status(0.002, True, 0x1, 'overcurrent'), safety.FAULT_DEVICE)
+    granted, reason = supervisor.request_enable(0.003)
+    assert not granted and 'overcurrent' in reason
+    feed_device(supervisor, 0.004)
+    assert supervisor.request_enable(0.004)[0]
+
+
+def test_can_error_recovers_only_on_request():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    assert_safe(supervisor.on_can_error(0.002, 'malformed frame'), safety.FAULT_CAN)
+    feed_device(supervisor, 0.003)
+    assert_safe(supervisor.on_command(0.003, 5.0), safety.FAULT_CAN)
+    assert supervisor.request_enable(0.004)[0]
+
+
+def test_closed_bus_refuses_enable():
+    supervisor = enabled_supervisor()
+    supervisor.on_can_error(0.001, 'server gone', bus_closed=True)
+    feed_device(supervisor, 0.002)
+    granted, reason = supervisor.request_enable(0.002)
+    assert not granted and 'CAN bus closed' in reason
+
+
+def test_enable_refused_before_the_device_is_heard():
+    supervisor = SafetySupervisor(LIMITS, 0.0)
+    granted, reason = supervisor.request_enable(0.0)
+    assert not granted and 'no heartbeat' in reason and 'no state frame' in reason
+    assert supervisor.tick(10.0).faults == 0   # nothing lost yet: nothing latched
+
+
+def test_disable_request_is_a_safe_state_without_fault():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    output = supervisor.request_disable(0.002)
+    assert output.safe_state and output.faults == 0 and output.torque_to_send == 0.0
+    assert supervisor.on_command(0.003, 5.0).safe_state
+
+
+# Random event sequences: whatever happens, the torque sent is within limits, and the safe
+# state holds no later than one tick after any timeout.
+events = st.lists(st.tuples(
+    st.sampled_from(['command', 'state', 'heartbeat', 'status', 'can', 'enable', 'tick']),
+    st.floats(0.0, 0.08),                                     # time step
+    st.one_of(st.floats(-500.0, 500.0), st.sampled_from([math.nan, math.inf])),  # torque/angle
+), min_size=1, max_size=150)
+
+
+@settings(max_examples=300, deadline=None)
+@given(events)
+def test_invariants_under_random_events(sequence):
+    supervisor = enabled_supervisor()
+    t = 0.0
+    last_sent = 0.0
+    last_sent_t = 0.0
+    last_command = last_heartbeat = last_state = 0.0
+    angle = 0.0
+    for kind, dt, value in sequence:
+        t += dt
+        if kind == 'command':
+            output = supervisor.on_command(t, value)
+            if math.isfinite(value) and abs(value) <= LIMITS.command_limit:
+                last_command = t
+        elif kind == 'state':
+            angle = value / 600.0 if math.isfinite(value) else 0.0
+            output = supervisor.on_device_state(t, angle, 0.0)
+            last_state = t
+        elif kind == 'heartbeat':
+            output = supervisor.on_device_heartbeat(t)
+            last_heartbeat = t
+        elif kind == 'status':
+            output = supervisor.on_device_status(t, True, 0)
+        elif kind == 'can':
+            output = supervisor.on_can_error(t, 'error frame')
+        elif kind == 'enable':
+            supervisor.request_enable(t)
+            output = supervisor.tick(t)
+        else:
+            output = supervisor.tick(t)
+        assert abs(output.torque_to_send) <= LIMITS.max_torque
+        if output.enable:
+            assert output.faults == 0
+            assert t - last_command <= LIMITS.command_timeout
+            assert t - last_heartbeat <= LIMITS.device_heartbeat_timeout
+            assert t - last_state <= LIMITS.state_timeout
+            assert LIMITS.min_ankle_angle <= angle <= LIMITS.max_ankle_angle
+            if kind == 'command':
+                step = abs(output.torque_to_send - last_sent)
+                assert step <= LIMITS.max_torque_rate * (t - last_sent_t) + 1e-9
+                last_sent, last_sent_t = output.torque_to_send, t
+        else:
+            assert output.torque_to_send == 0.0
+            last_sent, last_sent_t = 0.0, t

@@ -1,0 +1,132 @@
+"""Tests of vsem_driver.sim_model: the simulated prosthesis dynamics and its sensors."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vsem_driver.sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParameters,
+                                   SimulatedVsem, human_coupling_torque)
+
+PARAMS = SimParameters()
+
+
+def run(model: SimulatedVsem, seconds: float, torque: float, enabled: bool = True, **kwargs):
+    for _ in range(round(seconds / model.parameters.step)):
+        model.step(torque, enabled, **kwargs)
+
+
+def test_static_equilibrium_and_loadcell():
+    model = SimulatedVsem(PARAMS)
+    torque = 6.0   # inside the end stops: torque / joint_stiffness < end_stop_max
+    run(model, 3.0, torque)
+    assert model.angle == pytest.approx(torque / PARAMS.joint_stiffness, abs=1e-4)
+    assert model.series_torque == pytest.approx(torque, abs=1e-3)
+    assert model.motor_torque == pytest.approx(torque, abs=1e-6)
+
+
+@pytest.mark.parametrize('torque', [120.0, -120.0])
+def test_end_stops_hold(torque):
+    model = SimulatedVsem(PARAMS)
+    run(model, 2.0, torque)
+    stop = PARAMS.end_stop_max if torque > 0 else PARAMS.end_stop_min
+    penetration = (abs(torque) - PARAMS.joint_stiffness * abs(stop)) / PARAMS.end_stop_stiffness
+    assert abs(model.angle - stop) == pytest.approx(penetration, rel=0.05)
+    assert abs(model.velocity) < 1e-3
+
+
+def test_transport_delay_then_first_order_torque_loop():
+    model = SimulatedVsem(PARAMS)
+    delay_steps = round(PARAMS.transport_delay / PARAMS.step)
+    for _ in range(delay_steps):
+        model.step(10.0, True)
+        assert model.motor_torque == 0.0
+    time_constant = 1.0 / (2 * math.pi * PARAMS.torque_bandwidth)
+    steps = round(time_constant / PARAMS.step)
+    run(model, steps * PARAMS.step, 10.0)
+    # the first-order loop is discretised exactly (zero-order hold): 1 - exp(-t / tau)
+    assert model.motor_torque == pytest.approx(
+        10.0 * (1 - math.exp(-steps * PARAMS.step / time_constant)), rel=1e-9)
+
+
+def test_disabled_motor_gives_no_torque():
+    model = SimulatedVsem(PARAMS)
+    run(model, 0.5, 20.0)
+    assert model.motor_torque > 19.0
+    model.step(20.0, False)
+    assert model.motor_torque == 0.0
+    run(model, 3.0, 20.0, enabled=False)
+    assert abs(model.angle) < 1e-3 and abs(model.series_torque) < 1e-2
+
+
+def test_encoder_is_quantised_and_loadcell_noise_is_seeded():
+    quantum = 2 * math.pi / PARAMS.encoder_counts
+    first, second, other = (SimulatedVsem(PARAMS, seed=s) for s in (3, 3, 4))
+    readings = []
+    for model in (first, second, other):
+        run(model, 0.2, 3.0)
+        readings.append([model.measure() for _ in range(4000)])
+    angles = np.array([m.angle for m in readings[0]])
+    assert np.allclose(angles / quantum, np.round(angles / quantum), atol=1e-6)
+    assert abs(angles[0] - first.angle) <= quantum / 2
+    assert readings[0] == readings[1]
+    assert readings[0] != readings[2]
+    noise = np.array([m.loadcell_torque for m in readings[0]]) - first.series_torque
+    assert np.std(noise) == pytest.approx(PARAMS.loadcell_noise, rel=0.1)
+    assert readings[0][0].motor_current == pytest.approx(first.motor_torque
+                                                         / PARAMS.torque_constant)
+
+
+def test_human_coupling_torque_formula():
+    coupling = HumanCoupling(stiffness=200.0, damping=4.0, load_scale=0.5)
+    intact = IntactJoint(angle=0.1, velocity=-0.2, torque=-60.0)
+    expected = -0.5 * -60.0 + 200.0 * (0.1 - 0.02) + 4.0 * (-0.2 - 0.3)
+    assert human_coupling_torque(coupling, intact, 0.02, 0.3) == pytest.approx(expected)
+    assert human_coupling_torque(HumanCoupling(), intact, 0.02, 0.3) == 0.0
+    assert human_coupling_torque(coupling, None, 0.02, 0.3) == 0.0
+
+
+def test_weight_bearing_coupling_equilibrium():
+    # Motor supplies the intact torque, the body loads the prosthesis with its opposite: the
+    # remaining balance is the coupling spring against the joint's passive stiffness.
+    coupling = HumanCoupling(stiffness=300.0, damping=5.0, load_scale=1.0)
+    intact = IntactJoint(angle=-0.2, velocity=0.0, torque=-80.0)
+    model = SimulatedVsem(PARAMS)
+    run(model, 3.0, intact.torque, coupling=coupling, intact=intact)
+    expected = coupling.stiffness * intact.angle / (coupling.stiffness + PARAMS.joint_stiffness)
+    assert model.angle == pytest.approx(expected, abs=1e-3)
+    assert model.series_torque == pytest.approx(intact.torque, abs=1e-2)
+
+
+def test_external_torque_adds_to_the_joint():
+    model = SimulatedVsem(PARAMS)
+    run(model, 3.0, 0.0, external_torque=8.0)
+    assert model.angle == pytest.approx(8.0 / PARAMS.joint_stiffness, abs=2e-3)
+
+
+def test_stable_with_the_stiffest_and_most_damped_coupling():
+    coupling = HumanCoupling(stiffness=HumanCoupling.MAX_STIFFNESS, damping=200.0, load_scale=2.0)
+    rng = np.random.default_rng(0)
+    model = SimulatedVsem(PARAMS)
+    for torque in rng.uniform(-150, 150, 40):
+        intact = IntactJoint(*rng.uniform(-0.5, 0.5, 2), rng.uniform(-100, 100))
+        run(model, 0.05, torque, coupling=coupling, intact=intact)
+        assert abs(model.angle) < 1.0 and abs(model.velocity) < 30.0
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    ({'joint_inertia': 0.0}, r'joint_inertia = 0.0 kg\*m\^2 is outside'),
+    ({'end_stop_max': -0.1}, 'end_stop_max'),
+    ({'torque_bandwidth': math.nan}, 'torque_bandwidth = nan'),
+    ({'encoder_counts': 1000.5}, 'encoder_counts'),
+    ({'step': 0.002, 'joint_inertia': 0.002}, 'too long'),
+])
+def test_parameters_refuse_nonsense(kwargs, match):
+    with pytest.raises(SimParameterError, match=match):
+        SimParameters(**kwargs)
+
+
+def test_coupling_parameters_are_validated():
+    with pytest.raises(SimParameterError, match='load_scale = -1'):
+        HumanCoupling(load_scale=-1.0)

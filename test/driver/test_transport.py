@@ -1,0 +1,95 @@
+"""Tests of vsem_driver.transport: the loopback bus server and its clients (real processes)."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import can
+import pytest
+
+from rosgraph import executable
+from vsem_driver.transport import BusReader, TransportError, open_bus, server_main
+
+
+@pytest.fixture
+def server():
+    """A can_loopback_server process on a free 127.0.0.1 port; yields (process, url)."""
+    process = subprocess.Popen([str(executable('vsem_driver', 'can_loopback_server')),
+                                '--port', '0', '--lifetime', '60'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        assert line.startswith('listening on ws://127.0.0.1:'), line + process.stderr.read()
+        yield process, line.split()[-1]
+    finally:
+        process.kill()
+        process.wait(5)
+
+
+def test_every_client_gets_every_other_clients_frames_in_order(server):
+    _, url = server
+    buses = [open_bus('remote', url) for _ in range(3)]
+    try:
+        for k in range(200):
+            buses[0].send(can.Message(arbitration_id=0x110, data=[k], is_extended_id=False))
+            buses[1].send(can.Message(arbitration_id=0x020, data=[k], is_extended_id=False))
+        received = {index: [] for index in range(3)}
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not (
+                len(received[0]) == len(received[1]) == 200 and len(received[2]) == 400):
+            for index, bus in enumerate(buses):
+                message = bus.recv(0.01)
+                if message is not None:
+                    received[index].append((message.arbitration_id, message.data[0]))
+        assert received[0] == [(0x020, k) for k in range(200)]    # not its own frames
+        assert received[1] == [(0x110, k) for k in range(200)]
+        for ident in (0x110, 0x020):
+            assert [d for i, d in received[2] if i == ident] == list(range(200))
+    finally:
+        for bus in buses:
+            bus.shutdown()
+
+
+def test_killed_server_is_a_can_operation_error(server):
+    process, url = server
+    bus = open_bus('remote', url)
+    errors = []
+    reader = BusReader(bus, on_frame=lambda message: None, on_error=errors.append)
+    process.send_signal(signal.SIGKILL)
+    process.wait(5)
+    deadline = time.monotonic() + 5
+    while not errors and time.monotonic() < deadline:
+        time.sleep(0.01)
+    reader.stop()
+    assert reader.failed and isinstance(errors[0], can.CanOperationError)
+    assert len(errors) == 1   # the reader stopped at the first error
+    with pytest.raises(can.CanOperationError, match='closed'):
+        for _ in range(100):   # the kernel may accept a few writes before the reset
+            bus.send(can.Message(arbitration_id=0x020, data=[0, 0, 0], is_extended_id=False))
+            time.sleep(0.01)
+    bus.shutdown()
+
+
+def test_server_refuses_a_non_loopback_address(capsys):
+    assert server_main(['--port', '0', '--host', '0.0.0.0']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('error: loopback server: host ') and "'0.0.0.0'" in err
+    assert err.count('\n') == 1
+
+
+def test_server_stops_by_itself_after_its_lifetime():
+    process = subprocess.run([str(executable('vsem_driver', 'can_loopback_server')), '--port',
+                              '0', '--lifetime', '0.5'], capture_output=True, text=True,
+                             timeout=20)
+    assert process.returncode == 0 and 'listening on ws://127.0.0.1:' in process.stdout
+
+
+@pytest.mark.parametrize('interface, channel, match', [
+    ('remote', 'ws://192.0.2.1:54701/', 'not a loopback address'),
+    ('remote', 'ws://127.0.0.1:1/', "channel='ws://127.0.0.1:1/'"),     # nobody listening
+    ('no_such_interface', 'x', "interface='no_such_interface'"),
+])
+def test_open_bus_errors_name_interface_and_channel(interface, channel, match):
+    with pytest.raises(TransportError, match=match):
+        open_bus(interface, channel)

@@ -1,0 +1,220 @@
+"""Real-process harness of the driver tests: loopback bus server, simulator, driver, recorder.
+
+:class:`Vsem` starts ``can_loopback_server`` (127.0.0.1, a free port), ``vsem_sim_node`` and
+``vsem_driver_node`` (autostart) as separate processes through the ``ros_graph`` fixture, and
+connects this test process to the same bus as a third client that records every frame with its
+arrival time (``time.monotonic()``, the clock of the test's own events too).
+"""
+from __future__ import annotations
+
+import re
+import threading
+import time
+from pathlib import Path
+
+from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from emg_ankle_msgs.srv import SetEnabled
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, String
+
+from vsem_driver import protocol as proto
+from vsem_driver.transport import BusReader, open_bus
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+PROTOCOL = proto.Protocol()
+
+
+class FrameRecorder:
+    """A third client on the bus that keeps every frame: ``frames`` = [(t, can.Message)]."""
+
+    def __init__(self, url: str):
+        self.bus = open_bus('remote', url)
+        self.frames = []
+        self.errors = []
+        self._lock = threading.Lock()
+        self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
+
+    def _on_frame(self, message) -> None:
+        with self._lock:
+            self.frames.append((time.monotonic(), message))
+
+    def decoded(self, since: float = 0.0) -> list[tuple[float, object]]:
+        """(t, frame) of the frames since ``since``; malformed ones as the ProtocolError."""
+        with self._lock:
+            frames = [item for item in self.frames if item[0] >= since]
+        out = []
+        for t, message in frames:
+            try:
+                out.append((t, proto.decode(PROTOCOL, message)))
+            except proto.ProtocolError as error:
+                out.append((t, error))
+        return out
+
+    def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
+        return [(t, f) for t, f in self.decoded(since) if isinstance(f, frame_type)]
+
+    def close(self) -> None:
+        self._reader.stop()
+        self.bus.shutdown()
+
+
+class Vsem:
+    """The running graph and the test's handles on it."""
+
+    def __init__(self, graph, driver_args=(), sim_args=()):
+        self.graph = graph
+        graph.start('vsem_driver', 'can_loopback_server', '--port', '0', '--lifetime', '120',
+                    name='server')
+        deadline = time.monotonic() + 10
+        match = None
+        while match is None and time.monotonic() < deadline:
+            match = re.search(r'listening on (ws://127\.0\.0\.1:\d+/)', graph.log('server'))
+            time.sleep(0.02)
+        assert match, graph.log('server')
+        self.url = match.group(1)
+        graph.start('vsem_driver', 'vsem_sim_node', '--ros-args', '--params-file',
+                    str(CONFIG / 'vsem_sim.yaml'), '-p', f'can_channel:={self.url}', *sim_args)
+        graph.start('vsem_driver', 'vsem_driver_node', '--ros-args', '--params-file',
+                    str(CONFIG / 'vsem_driver.yaml'), '-p', f'can_channel:={self.url}',
+                    *driver_args)
+        self.recorder = FrameRecorder(self.url)
+        node = self.node = graph.node('vsem_test_probe')
+        self.states: list[tuple[float, ProsthesisState]] = []
+        node.create_subscription(ProsthesisState, '/prosthesis/state',
+                                 lambda msg: self.states.append((time.monotonic(), msg)), QOS)
+        self.command_pub = node.create_publisher(AnkleTorque, '/ankle/torque_command', QOS)
+        self.external_pub = node.create_publisher(Float64, '/prosthesis/external_torque', QOS)
+        self.intact_pub = node.create_publisher(JointState, '/intact/joint_states', QOS)
+        self.fault_pub = node.create_publisher(String, '/vsem_sim/inject_fault', 10)
+        self.set_enabled_client = node.create_client(SetEnabled, '/vsem_driver_node/set_enabled')
+        self.published: list[tuple[float, float]] = []
+        self.check: tuple[str, ...] | None = None   # processes that must stay alive (None: all)
+        self._stream = None
+        self._next_command = 0.0
+        self._sequence = 0
+
+    # -- readiness -------------------------------------------------------------------------
+    def wait_ready(self, timeout: float = 20.0) -> None:
+        """Until both nodes see our topics and the driver is armed without a fault.
+
+        A fault latched while the processes were starting (a start-up stall longer than a
+        timeout, on a loaded machine) is cleared through the enable service, as an operator
+        would: every test starts from the same clean, armed state.
+        """
+        def connected():
+            return (self.states and self.recorder.of(proto.DeviceStatus)
+                    and self.command_pub.get_subscription_count() > 0
+                    and self.external_pub.get_subscription_count() > 0
+                    and self.intact_pub.get_subscription_count() > 0
+                    and self.fault_pub.get_subscription_count() > 0
+                    and self.set_enabled_client.service_is_ready())
+        assert self.spin_until(connected, timeout), 'graph not ready:\n' + self.logs()
+        deadline = time.monotonic() + timeout
+        while self.last_state().driver_fault_bits and time.monotonic() < deadline:
+            self.set_enabled(True)
+            self.spin(0.2)
+        assert not self.last_state().driver_fault_bits, self.logs()
+
+    def evidence(self, since: float) -> str:
+        """What happened since ``since``: frame counts, commands published, last state, logs."""
+        counts = {}
+        for _, frame in self.recorder.decoded(since):
+            counts[type(frame).__name__] = counts.get(type(frame).__name__, 0) + 1
+        published = sum(1 for t, _ in self.published if t >= since)
+        state = self.last_state() if self.states else None
+        return (f'frames {counts}, commands published {published}, last state {state}\n'
+                + self.logs())
+
+    def logs(self) -> str:
+        return '\n'.join(f'--- {name}\n{self.graph.log(name)[-2000:]}'
+                         for name in self.graph.processes)
+
+    # -- inputs ----------------------------------------------------------------------------
+    def publish_command(self, torque: float) -> None:
+        msg = AnkleTorque()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.sequence = self._sequence
+        self._sequence += 1
+        msg.torque = torque
+        self.published.append((time.monotonic(), torque))
+        self.command_pub.publish(msg)
+
+    def stream(self, torque_of_time, rate: float = 200.0) -> float:
+        """Publish ``torque_of_time(t - start)`` at ``rate`` Hz (while spinning) until
+        :meth:`stop_stream`."""
+        start = time.monotonic()
+        self._stream = (torque_of_time, start, 1.0 / rate)
+        self._next_command = start
+        return start
+
+    def stop_stream(self) -> float:
+        self._stream = None
+        return time.monotonic()
+
+    def _pump(self) -> None:
+        """Publish the command that is due (the stream is driven by the spin loop)."""
+        if self._stream is None:
+            return
+        torque_of_time, start, period = self._stream
+        now = time.monotonic()
+        self._next_command = max(self._next_command, now - 5 * period)   # catch up 5 at most
+        while now >= self._next_command:
+            self.publish_command(torque_of_time(now - start))
+            self._next_command += period
+
+    def spin(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def spin_until(self, condition, timeout: float) -> bool:
+        def pumped():
+            self._pump()
+            return condition()
+        return self.graph.spin_until(pumped, timeout, check=self.check)
+
+    def kill_server(self) -> float:
+        """Kill the bus server (SIGKILL); the other processes must live on."""
+        t = time.monotonic()
+        self.graph.kill('server')
+        self.check = ('vsem_driver_node', 'vsem_sim_node')
+        return t
+
+    def publish_external(self, torque: float) -> None:
+        self.external_pub.publish(Float64(data=torque))
+
+    def publish_intact(self, angle: float, velocity: float, torque: float) -> None:
+        msg = JointState(name=['ankle'], position=[angle], velocity=[velocity], effort=[torque])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.intact_pub.publish(msg)
+
+    def inject(self, text: str) -> float:
+        t = time.monotonic()
+        self.fault_pub.publish(String(data=text))
+        return t
+
+    def set_enabled(self, enable: bool, timeout: float = 5.0):
+        future = self.set_enabled_client.call_async(SetEnabled.Request(enable=enable))
+        assert self.spin_until(future.done, timeout), 'set_enabled did not answer'
+        return future.result()
+
+    # -- evidence --------------------------------------------------------------------------
+    def torque_frames(self, since: float = 0.0) -> list[tuple[float, proto.TorqueCommand]]:
+        return self.recorder.of(proto.TorqueCommand, since)
+
+    def first_safe_state_after(self, t_fault: float) -> float | None:
+        """Time of the first disable frame after ``t_fault`` preceded by a zero torque frame."""
+        zero_seen = False
+        for t, frame in self.recorder.decoded(t_fault):
+            if isinstance(frame, proto.TorqueCommand):
+                zero_seen = frame.torque == 0.0
+            elif isinstance(frame, proto.EnableCommand) and not frame.enable and zero_seen:
+                return t
+        return None
+
+    def last_state(self) -> ProsthesisState:
+        return self.states[-1][1]
+
+    def close(self) -> None:
+        self.stop_stream()
+        self.recorder.close()
