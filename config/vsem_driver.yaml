@@ -12,6 +12,7 @@ vsem_driver_node:
     autostart: true                         # configure at start, activate once the device is heard
     autostart_timeout: 5.0                  # s, how long autostart waits for the device
     tick_rate: 200.0                        # Hz, watchdog / timeout checks; period <= timeouts / 4
+    publish_command_latency: false         # true: ~/command_latency, s from EMG stamp to torque frame sent
     # Timeouts are sized for Python processes on a shared, loaded computer (stalls of 50-100 ms
     # were seen on the 2-core test machine); on a dedicated host they can be halved.
     safety:

@@ -2,7 +2,8 @@
 
 Every ROS process a test starts runs with loopback-only discovery and a ROS domain of its own
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_DOMAIN_ID`` distinct per test), whatever
-the calling shell says. See ``rosgraph.py`` for the process helpers.
+the calling shell says. See ``rosgraph.py`` for the process helpers and ``vsem_harness.py`` for
+the real-process VSeM harness (loopback bus server, simulated VSeM, driver, frame recorder).
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.setdefault('PYTHONUNBUFFERED', '1')
 
 from rosgraph import RosGraph, next_domain_id  # noqa: E402
+from vsem_harness import Vsem  # noqa: E402
 
 
 @pytest.fixture
@@ -31,3 +33,23 @@ def ros_graph(tmp_path):
         yield graph
     finally:
         graph.close()
+
+
+@pytest.fixture
+def vsem_factory(ros_graph):
+    """``vsem_factory(driver_args=(), sim_args=())`` -> a ready :class:`Vsem` (closed after)."""
+    made = []
+
+    def factory(driver_args=(), sim_args=()):
+        vsem = Vsem(ros_graph, driver_args, sim_args)
+        made.append(vsem)
+        vsem.wait_ready()
+        return vsem
+    yield factory
+    for vsem in made:
+        vsem.close()
+
+
+@pytest.fixture
+def vsem(vsem_factory):
+    return vsem_factory()

@@ -26,6 +26,7 @@ import time
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from std_msgs.msg import Float64
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
 from rcl_interfaces.msg import SetParametersResult
@@ -66,6 +67,9 @@ PARAMETERS = {
     'autostart_timeout': (5.0, 'autostart waits this long for the device before giving up, s'),
     'tick_rate': (200.0, 'rate of the watchdog / timeout checks, Hz; its period must be at most '
                          'a quarter of every timeout'),
+    'publish_command_latency': (False, 'publish ~/command_latency (std_msgs/Float64, s): the time '
+                                       'from a command\'s header.stamp (EMG acquisition) to the '
+                                       'return of bus.send() of its torque frame (benchmarks)'),
     **dataclass_table(SafetyLimits, 'safety', _SAFETY_DESCRIPTIONS),
 }
 
@@ -100,6 +104,8 @@ class VsemDriverNode(LifecycleNode):
         self.create_subscription(AnkleTorque, '/ankle/torque_command', self._on_torque_command,
                                  QOS)
         self.create_service(SetEnabled, '~/set_enabled', self._on_set_enabled)
+        self._latency_pub = (self.create_publisher(Float64, '~/command_latency', QOS)
+                             if self.get_parameter('publish_command_latency').value else None)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter('autostart').value:
             self._autostart_phase = 'configure'
@@ -261,7 +267,13 @@ class VsemDriverNode(LifecycleNode):
             return
         now = time.monotonic()
         with self._lock:
+            counter = self._torque_counter
             self._apply(now, self._supervisor.on_command(now, msg.torque), torque_frame=True)
+            frame_sent = self._torque_counter != counter
+        if frame_sent and self._latency_pub is not None:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._latency_pub.publish(
+                Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
 
     def _on_set_enabled(self, request, response):
         if not self._active:

@@ -21,7 +21,7 @@ from std_msgs.msg import Float64, String
 from vsem_driver import protocol as proto
 from vsem_driver.transport import BusReader, open_bus
 
-CONFIG = Path(__file__).resolve().parents[2] / 'config'
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PROTOCOL = proto.Protocol()
 

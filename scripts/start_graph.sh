@@ -1,0 +1,142 @@
+#!/usr/bin/env bash
+# Starts the emg-ankle node graph (no launch files): EMG acquisition, activation, MSK torque and
+# the VSeM driver; with --sim also the loopback CAN bus and the simulated VSeM. Every node runs
+# from its installed executable (install/<pkg>/lib/<pkg>/<exe>, what `ros2 run` runs) with the
+# YAML files of config/. It waits until all nodes are up, forwards Ctrl-C / SIGTERM to all of
+# them and exits only when all have stopped; a node that dies stops the graph with a message.
+#
+# Usage: scripts/start_graph.sh [--sim] [--no-acquisition] [--params FILE] [--graph FILE]
+#                               [--driver FILE] [--sim-config FILE] [--log-dir DIR]
+#                               [--set NODE:NAME:=VALUE ...]
+#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (can0)
+#   --no-acquisition  no acquisition node: EMG comes from `bag_play` / `ros2 bag play`
+#   --params FILE     model parameters (default config/msk_params.yaml), read by activation and MSK
+#   --graph FILE      node settings (default config/graph.yaml)
+#   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
+# Works the same on an apt-installed ROS 2 Jazzy with the workspace built by colcon.
+set -uo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# shellcheck source=env.sh
+source "$ROOT/scripts/env.sh"
+
+SIM=0 ACQUISITION=1
+PARAMS=$ROOT/config/msk_params.yaml
+GRAPH=$ROOT/config/graph.yaml
+DRIVER=$ROOT/config/vsem_driver.yaml
+SIM_CONFIG=$ROOT/config/vsem_sim.yaml
+PROTOCOL=$ROOT/config/vsem_protocol.yaml
+LOG_DIR=$ROOT/log/graph
+EXTRA=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --sim) SIM=1 ;;
+    --no-acquisition) ACQUISITION=0 ;;
+    --params) PARAMS=$2; shift ;;
+    --graph) GRAPH=$2; shift ;;
+    --driver) DRIVER=$2; shift ;;
+    --sim-config) SIM_CONFIG=$2; shift ;;
+    --log-dir) LOG_DIR=$2; shift ;;
+    --set) EXTRA+=("$2"); shift ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    *) echo "start_graph.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL"; do
+  [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
+done
+mkdir -p "$LOG_DIR"
+
+declare -A PIDS=()
+ORDER=()
+
+# extra_args NODE: the --set values of that node as -p arguments
+extra_args() {
+  local item
+  for item in "${EXTRA[@]+"${EXTRA[@]}"}"; do
+    [ "${item%%:*}" = "$1" ] && printf '%s\n' -p "${item#*:}"
+  done
+}
+
+# start NAME PACKAGE EXECUTABLE ARGS...: one process, output prefixed with its name
+start() {
+  local name=$1 pkg=$2 exe=$3; shift 3
+  local path=$ROOT/install/$pkg/lib/$pkg/$exe
+  [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
+  local args=()
+  mapfile -t args < <(extra_args "$name")
+  "$path" "$@" ${args[@]+"${args[@]}"} > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  PIDS[$name]=$!
+  ORDER+=("$name")
+}
+
+STOPPING=0
+stop_all() {
+  STOPPING=1
+  local name pid
+  # reverse start order: the driver sees its command stop last, so it ends in the safe state
+  # The nodes take SIGINT (rclpy installs its handler); the loopback CAN server is plain Python,
+  # and a background job of a non-interactive shell starts with SIGINT ignored: it gets SIGTERM.
+  for (( i=${#ORDER[@]}-1; i>=0; i-- )); do
+    name=${ORDER[$i]}; pid=${PIDS[$name]}
+    if [ "$name" = can_bus ]; then kill -TERM "$pid" 2>/dev/null; else kill -INT "$pid" 2>/dev/null; fi
+  done
+  local deadline=$((SECONDS + 15))
+  for name in "${ORDER[@]}"; do
+    pid=${PIDS[$name]}
+    while kill -0 "$pid" 2>/dev/null; do
+      if [ $SECONDS -ge $deadline ]; then
+        echo "start_graph.sh: $name did not stop within 15 s: killed" >&2
+        kill -KILL "$pid" 2>/dev/null
+        break
+      fi
+      sleep 0.1
+    done
+    wait "$pid" 2>/dev/null
+  done
+}
+trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
+
+CAN_ARGS=()
+NODES=()
+if [ $SIM -eq 1 ]; then
+  CAN_PORT=${EMG_ANKLE_CAN_PORT:-$(python -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}
+  start can_bus vsem_driver can_loopback_server --host 127.0.0.1 --port "$CAN_PORT"
+  CAN_ARGS=(-p can_interface:=remote -p "can_channel:=ws://127.0.0.1:$CAN_PORT")
+  sleep 1
+  start vsem_sim_node vsem_driver vsem_sim_node --ros-args --params-file "$SIM_CONFIG" \
+    -p "protocol_file:=$PROTOCOL" "${CAN_ARGS[@]}"
+  NODES+=(vsem_sim_node)
+fi
+start vsem_driver_node vsem_driver vsem_driver_node --ros-args --params-file "$DRIVER" \
+  -p "protocol_file:=$PROTOCOL" ${CAN_ARGS[@]+"${CAN_ARGS[@]}"}
+start msk_node emg_ankle_control msk_node --ros-args --params-file "$PARAMS" --params-file "$GRAPH"
+start activation_node emg_ankle_control activation_node --ros-args --params-file "$PARAMS" \
+  --params-file "$GRAPH" -p "parameter_file:=$PARAMS"
+NODES+=(vsem_driver_node msk_node activation_node)
+if [ $ACQUISITION -eq 1 ]; then
+  start emg_acquisition_node emg_ankle_control emg_acquisition_node --ros-args \
+    --params-file "$PARAMS" --params-file "$GRAPH"
+  NODES+=(emg_acquisition_node)
+fi
+
+if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30; then
+  echo "start_graph.sh: the graph did not come up (logs in $LOG_DIR)" >&2
+  stop_all; exit 1
+fi
+echo "start_graph.sh: graph up: ${NODES[*]} (ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}," \
+  "ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE); Ctrl-C stops it"
+
+# Any process that ends stops the graph.
+while true; do
+  wait -n "${PIDS[@]}"
+  [ $STOPPING -eq 1 ] && exit 0
+  for name in "${ORDER[@]}"; do
+    if ! kill -0 "${PIDS[$name]}" 2>/dev/null; then
+      wait "${PIDS[$name]}"; status=$?
+      echo "start_graph.sh: $name stopped (exit status $status): stopping the graph (log: $LOG_DIR/$name.log)" >&2
+      stop_all
+      exit 1
+    fi
+  done
+done

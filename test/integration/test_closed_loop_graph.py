@@ -1,0 +1,152 @@
+"""The whole graph in closed loop against the simulated VSeM, with real processes.
+
+- torque commands of ``msk_node`` reach the device as CAN frames and the device angle comes back
+  into the model (the angle in every command is an encoder angle of ``/prosthesis/state``);
+- a killed ``msk_node`` ends in the driver's safe state within one watchdog period, read from the
+  frames on the bus, while the rest of the graph keeps running;
+- ``scripts/start_graph.sh --sim`` brings the graph up, and SIGINT leaves no process behind.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import psutil
+import pytest
+import yaml
+
+from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from emg_ankle_msgs.srv import SetEnabled
+from rosgraph import CONFIG, PROBE_QOS, ROOT
+from vsem_driver import protocol as proto
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
+PARAMS = str(CONFIG / 'msk_params.yaml')
+WATCHDOG = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
+    'vsem_driver_node']['ros__parameters']['safety']['command_timeout']
+# the user's leg holds the prosthesis near the intact angle (weight-bearing task)
+COUPLING = ('-p', 'human_coupling_stiffness:=300.0', '-p', 'human_coupling_damping:=5.0')
+
+
+def _start_controller(graph):
+    common = ('--ros-args', '--params-file', PARAMS, '--params-file', str(CONFIG / 'graph.yaml'))
+    graph.start('emg_ankle_control', 'msk_node', *common)
+    graph.start('emg_ankle_control', 'activation_node', *common)
+    graph.start('emg_ankle_control', 'emg_acquisition_node', *common)
+
+
+def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
+    vsem = vsem_factory(sim_args=COUPLING)
+    commands: list[AnkleTorque] = []
+    vsem.node.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append,
+                                  PROBE_QOS)
+    _start_controller(ros_graph)
+    # the closed loop runs: commands from the model, enabled device, frames on the bus
+    assert vsem.spin_until(lambda: len(commands) > 300 and vsem.last_state().enabled, 30.0), \
+        vsem.evidence(0.0)
+    encoder_angles = {state.ankle_angle for _, state in vsem.states}
+    used = [c.ankle_angle for c in commands[-200:]]
+    assert all(angle in encoder_angles for angle in used), 'the model must use encoder angles'
+    assert len(set(used)) > 1, 'the device angle must move and flow back'
+    frames_before = len(vsem.torque_frames())
+    assert frames_before > 100
+
+    t_kill = time.monotonic()
+    ros_graph.kill('msk_node')
+    vsem.check = ('vsem_driver_node', 'vsem_sim_node', 'activation_node',
+                  'emg_acquisition_node')
+    assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_kill) is not None,
+                           2 * WATCHDOG + 2.0), vsem.evidence(t_kill)
+    last_command_frame = max(t for t, f in vsem.torque_frames() if t <= t_kill)
+    t_safe = vsem.first_safe_state_after(t_kill)
+    assert t_safe - last_command_frame <= WATCHDOG + 0.05, \
+        f'safe state {1e3 * (t_safe - last_command_frame):.0f} ms after the last command'
+    assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits
+                           & ProsthesisState.FAULT_WATCHDOG, 2.0)
+    assert vsem.last_state().safe_state
+    vsem.spin(0.5)   # the others keep running (checked while spinning); only zero torque sent
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
+    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_safe) if f.enable]
+
+
+def _graph_processes(domain_id: int) -> list[psutil.Process]:
+    found = []
+    for proc in psutil.process_iter(['cmdline']):
+        try:
+            cmdline = ' '.join(proc.info['cmdline'] or [])
+            if str(ROOT / 'install') in cmdline and \
+                    proc.environ().get('ROS_DOMAIN_ID') == str(domain_id):
+                found.append(proc)
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+    return found
+
+
+def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path):
+    commands, states = [], []
+    probe = ros_graph.node()
+    probe.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append, PROBE_QOS)
+    probe.create_subscription(ProsthesisState, '/prosthesis/state', states.append, PROBE_QOS)
+    log = open(tmp_path / 'start_graph.log', 'w')
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
+         str(tmp_path / 'graph'),
+         '--set', 'vsem_sim_node:human_coupling_stiffness:=300.0',
+         '--set', 'vsem_sim_node:human_coupling_damping:=5.0'],
+        env=ros_graph.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        up = ros_graph.spin_until(
+            lambda: 'graph up' in (tmp_path / 'start_graph.log').read_text(), 60.0)
+        assert up, (tmp_path / 'start_graph.log').read_text()[-3000:]
+        # a fault latched by a start-up stall of the loaded machine is cleared by the operator
+        enable = probe.create_client(SetEnabled, '/vsem_driver_node/set_enabled')
+
+        def running():
+            if len(commands) > 100 and states and states[-1].enabled:
+                return True
+            if states and states[-1].driver_fault_bits and not pending:
+                pending.append(enable.call_async(SetEnabled.Request(enable=True)))
+            if pending and pending[0].done():
+                pending.clear()
+            return False
+        pending = []
+        assert ros_graph.spin_until(running, 30.0), \
+            (tmp_path / 'start_graph.log').read_text()[-3000:]
+        assert len(_graph_processes(ros_graph.domain_id)) == 6
+        os.killpg(script.pid, signal.SIGINT)
+        assert script.wait(timeout=30) == 0
+    finally:
+        if script.poll() is None:
+            os.killpg(script.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 5
+    while _graph_processes(ros_graph.domain_id) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _graph_processes(ros_graph.domain_id) == [], 'processes left behind'
+    output = (tmp_path / 'start_graph.log').read_text()
+    assert 'Traceback' not in output, output[-3000:]
+
+
+def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
+    log_path = tmp_path / 'start_graph.log'
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
+         str(tmp_path / 'graph')],
+        env=ros_graph.env, stdout=open(log_path, 'w'), stderr=subprocess.STDOUT,
+        start_new_session=True)
+    try:
+        assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
+            log_path.read_text()[-3000:]
+        victim = next(p for p in _graph_processes(ros_graph.domain_id)
+                      if 'activation_node' in ' '.join(p.cmdline()))
+        victim.kill()
+        assert script.wait(timeout=30) == 1
+    finally:
+        if script.poll() is None:
+            os.killpg(script.pid, signal.SIGKILL)
+    assert 'activation_node stopped' in log_path.read_text()
+    deadline = time.monotonic() + 5
+    while _graph_processes(ros_graph.domain_id) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _graph_processes(ros_graph.domain_id) == []
