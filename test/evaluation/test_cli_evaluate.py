@@ -2,14 +2,14 @@
 is in test/fitting/test_cli_fit.py, after a fit)."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 
 from emg_ankle_control.cli import evaluate as evaluate_cli
 from emg_ankle_control.model.parameters import MskParameters, write_yaml
+from rosgraph import REAL_WALKING
 
-REAL_TRIAL = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+REAL_TRIAL = REAL_WALKING
 
 
 @pytest.fixture

@@ -9,9 +9,10 @@ from emg_ankle_control.cli.evaluate import evaluate_trial
 from emg_ankle_control.evaluation.windows import TimeRange
 from emg_ankle_control.model.parameters import load_yaml
 from emg_ankle_control.trial_io import load_trial
+from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
-REAL_TRIAL = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+REAL_TRIAL = REAL_WALKING
 
 
 def test_bundled_parameters_predict_the_held_out_40_percent():

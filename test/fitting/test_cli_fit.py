@@ -2,15 +2,15 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
 from emg_ankle_control.cli import evaluate as evaluate_cli
 from emg_ankle_control.cli import fit as fit_cli
 from emg_ankle_control.model.parameters import FIT_PARAMETERS, MskParameters, load_yaml, to_flat
+from rosgraph import REAL_WALKING
 
-REAL_TRIAL = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+REAL_TRIAL = REAL_WALKING
 FREE = ('dorsiflexor.max_isometric_force', 'plantarflexor.max_isometric_force',
         'plantarflexor.max_moment_arm')
 

@@ -16,10 +16,10 @@ from emg_ankle_control.model import msk, parameters
 from emg_ankle_control.nodes.common import stamp_to_nanoseconds
 from emg_ankle_control.trial_io import load_trial
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
-from rosgraph import CONFIG, PROBE_QOS, ROOT
+from rosgraph import CONFIG, PROBE_QOS, REAL_WALKING
 
 pytestmark = pytest.mark.integration
-WALKING = ROOT.parent / 'shared' / 'data' / 'ceinms-rt-subject06-walk36'
+WALKING = REAL_WALKING
 PARAMS = CONFIG / 'msk_params.yaml'
 
 

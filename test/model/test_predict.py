@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from emg_ankle_control.cli import predict
+from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
-WALK = '/work/shared/data/ceinms-rt-subject06-walk36'
+WALK = str(REAL_WALKING)
 EXECUTABLE = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control' / 'predict'
 PARAMS = str(ROOT / 'config' / 'msk_params.yaml')
 

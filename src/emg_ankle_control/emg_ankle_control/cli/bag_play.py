@@ -53,9 +53,10 @@ class Playback:
     wait_for_subscribers: float = 10.0
 
 
-def load_messages(path: Path, topics: list[str] | None, start_offset: float
-                  ) -> list[bagio.BagMessage]:
-    """The messages to play, in log-time order; ``BagError`` for a bad bag or unknown topic."""
+def load_messages(path: Path, topics: list[str] | None, start_offset: float,
+                  duration: float | None = None) -> list[bagio.BagMessage]:
+    """The messages to play, in log-time order: from ``start_offset`` s after the bag's first
+    message, for ``duration`` s (all if None); ``BagError`` for a bad bag or unknown topic."""
     info = bagio.bag_info(path)
     if topics:
         unknown = sorted(set(topics) - set(info.topics))
@@ -66,7 +67,9 @@ def load_messages(path: Path, topics: list[str] | None, start_offset: float
     if not messages:
         raise bagio.BagError(f'{path}: no messages to play')
     first = messages[0].timestamp + int(round(start_offset * bagio.NS))
-    messages = [m for m in messages if m.timestamp >= first]
+    last = None if duration is None else first + int(round(duration * bagio.NS))
+    messages = [m for m in messages
+                if m.timestamp >= first and (last is None or m.timestamp < last)]
     if not messages:
         raise bagio.BagError(f'{path}: --start-offset {start_offset:g} s is past the end of the '
                              f'bag ({info.duration_ns / bagio.NS:.3f} s)')
@@ -168,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--loop', action='store_true', help='play the bag again and again')
     parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
                         help='skip the first S seconds of the bag (>= 0)')
+    parser.add_argument('--duration', type=float, metavar='S',
+                        help='play only S seconds of the bag (from the start offset; > 0)')
     parser.add_argument('--clock', action='store_true', help='publish /clock with the bag time')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
     parser.add_argument('--restamp', action=argparse.BooleanOptionalAction, default=True,
@@ -184,6 +189,8 @@ def _check_options(args) -> Playback:
         raise bagio.BagError(f'--rate = {args.rate:g} is outside [0.01, 100]')
     if args.start_offset < 0:
         raise bagio.BagError(f'--start-offset = {args.start_offset:g} s is outside [0, inf) s')
+    if args.duration is not None and not args.duration > 0:
+        raise bagio.BagError(f'--duration = {args.duration:g} s is outside (0, inf) s')
     if args.wait_for_subscribers < 0:
         raise bagio.BagError(f'--wait-for-subscribers = {args.wait_for_subscribers:g} s is '
                              'outside [0, inf) s')
@@ -195,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         options = _check_options(args)
-        messages = load_messages(args.bag, args.topics, options.start_offset)
+        messages = load_messages(args.bag, args.topics, options.start_offset, args.duration)
         for msgtype in {m.msgtype for m in messages}:
             message_class(msgtype)
     except bagio.BagError as error:

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .common import run_command
 from ..evaluation.errors import EvaluationError
 from ..evaluation.figures import save_comparison_figure
 from ..evaluation.offline import TorqueEvaluation, evaluate_torque, markdown_table, pool_by_task
@@ -106,15 +107,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: parse ``argv``, evaluate, print ``error: ...`` and return 2 on bad input."""
-    args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except (ValueError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+    """Entry point: parse ``argv`` and evaluate; bad input: ``error: ...``, exit 2."""
+    return run_command(build_parser(), run, argv)
 
 
 if __name__ == '__main__':

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from .common import run_command
 from ..evaluation.windows import WHOLE, fraction_ranges, parse_time_range
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
@@ -101,15 +102,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: parse ``argv``, run the fit, print ``error: ...`` and return 2 on bad input."""
-    args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except (ValueError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+    """Entry point: parse ``argv`` and run the fit; bad input: ``error: ...``, exit 2."""
+    return run_command(build_parser(), run, argv)
 
 
 if __name__ == '__main__':

@@ -9,14 +9,18 @@ capture rate). Every synthetic bag's seed is ``--seed`` plus its index in ``SYNT
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 from pathlib import Path
 
+from emg_ankle_control.cli.common import run_command
 from emg_ankle_control import bagio, synthetic
 
 WALKING_BAG = 'walking_subject06'
-WALKING_SOURCE = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+# the real trial beside the project (../shared/data/...); EMG_ANKLE_ROOT is set by scripts/env.sh
+WALKING_SOURCE = (Path(os.environ.get('EMG_ANKLE_ROOT', '.')).resolve().parent / 'shared' / 'data'
+                  / 'ceinms-rt-subject06-walk36')
 WALKING_ATTRIBUTION = ('LICENSE', 'SOURCE.md')
 SYNTHETIC_BAGS = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated',
                   synthetic.MVC_TASK)
@@ -105,15 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return make_bags(args.output, args.only, args.seed, args.sample_rate,
-                         args.mains_frequency, args.walking_source)
-    except (ValueError, OSError) as error:  # BagError, SyntheticError, TrialError
-        if args.debug:
-            raise
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+    return run_command(build_parser(), lambda args: make_bags(
+        args.output, args.only, args.seed, args.sample_rate, args.mains_frequency,
+        args.walking_source), argv)
 
 
 if __name__ == '__main__':

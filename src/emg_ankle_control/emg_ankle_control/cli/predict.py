@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .common import run_command
 from ..model import MskParameters, load_yaml, predict_batch
 from ..model.msk import MskResult, MuscleState
 from ..model.parameters import MUSCLES
@@ -95,16 +96,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and run :func:`predict`; on bad input print ``error: ...``, return 2."""
-    args = build_parser().parse_args(argv)
-    try:
+    def command(args) -> int:
         params = args.params if args.params is not None else default_params_path()
         return predict(args.input, params, args.output, envelope=args.envelope,
                        columns=parse_columns(args.columns) or None)
-    except (ValueError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f'error: {exc}', file=sys.stderr)
-        return 2
+    return run_command(build_parser(), command, argv)
 
 
 if __name__ == '__main__':

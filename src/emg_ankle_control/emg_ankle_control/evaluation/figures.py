@@ -13,6 +13,15 @@ from .paper import PaperAccuracy
 from .segmentation import RepetitionAverage
 
 
+def draw_average(ax, average: RepetitionAverage, *, color: str, linestyle: str = '-',
+                 label: str = '') -> None:
+    """Draw one repetition average on ``ax``: the mean as a line, ± SD shaded."""
+    ax.fill_between(average.percent, average.mean - average.std, average.mean + average.std,
+                    color=color, alpha=0.2, linewidth=0)
+    ax.plot(average.percent, average.mean, color=color, linestyle=linestyle, linewidth=2,
+            label=f'{label} (n = {average.curves.shape[0]})')
+
+
 def draw_repetition_comparison(ax, reference: RepetitionAverage, predicted: RepetitionAverage, *,
                                reference_label: str = 'inverse dynamics',
                                predicted_label: str = 'EMG-driven MSK model',
@@ -20,10 +29,7 @@ def draw_repetition_comparison(ax, reference: RepetitionAverage, predicted: Repe
     """Draw mean ± SD of a reference and a predicted repetition average on ``ax``."""
     for average, color, style, label in ((reference, 'tab:red', '-', reference_label),
                                          (predicted, 'tab:blue', '--', predicted_label)):
-        ax.fill_between(average.percent, average.mean - average.std, average.mean + average.std,
-                        color=color, alpha=0.2, linewidth=0)
-        ax.plot(average.percent, average.mean, color=color, linestyle=style, linewidth=2,
-                label=f'{label} (n = {average.curves.shape[0]})')
+        draw_average(ax, average, color=color, linestyle=style, label=label)
     ax.axhline(0.0, color='0.6', linewidth=0.8)
     ax.set_xlim(0.0, 100.0)
     ax.set_xlabel('% of repetition')
