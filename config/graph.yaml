@@ -18,12 +18,20 @@ emg_acquisition_node:
     lsl_stream_type: EMG
     lsl_channel_indices: [0, 1]  # lsl source: indices of the TA and GAS channels
     lsl_resolve_timeout: 10.0    # s
+    allow_fault_injection: false # tests only: accept EMG faults on ~/inject_fault (never on a device in use)
 
 activation_node:
   ros__parameters:
     dorsiflexor_channel: tibialis_anterior
     plantarflexor_channel: gastrocnemius_medialis
     input: auto                  # auto (follow is_envelope) | raw | envelope
+    clock_jump_tolerance: 0.25   # s, EMG stamps further off than this count as a clock jump
+    quality:                     # raw-EMG watch (emg_ankle_control/emg_quality.py), on /diagnostics
+      window: 0.2                # s, time constant of the indicators
+      flat_level: 0.0000001      # V, mean |x[k] - x[k-1]| below: electrode off (flat line)
+      saturation_level: 0.01     # V, |x| at or beyond: saturated (more than 5 % of samples)
+      mains_frequency: 50.0      # Hz (60 in the Americas)
+      mains_fraction: 0.5        # mains-band power above this fraction of the power > 20 Hz
 
 msk_node:
   ros__parameters:

@@ -73,3 +73,17 @@ def test_mvc_from_raw_recording():
     # envelope of Gaussian noise of sigma s: mean |x| = s sqrt(2/pi) (the peak a little above)
     assert ta == pytest.approx(0.2 * np.sqrt(2 / np.pi), rel=0.2)
     assert gas == pytest.approx(ta / 2, rel=1e-9)
+
+
+@pytest.mark.parametrize('order', [1, 2, 4])
+def test_linear_filter_equals_scipy_lfilter(order):
+    """The hot-path filter is scipy's lfilter (also on non-contiguous input, a[0] != 1)."""
+    from scipy import signal
+    rng = np.random.default_rng(order)
+    b, a = rng.standard_normal(order + 1), np.concatenate(([2.0], 0.1 * rng.standard_normal(order)))
+    x = rng.standard_normal((3, 400))[::2, ::3]
+    zi = rng.standard_normal((2, order))
+    expected_y, expected_zf = signal.lfilter(b, a, x, axis=-1, zi=zi)
+    y, zf = emg.linear_filter(b, a, x, zi)
+    np.testing.assert_array_equal(y, expected_y)
+    np.testing.assert_array_equal(zf, expected_zf)

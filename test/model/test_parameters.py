@@ -117,10 +117,16 @@ def test_yaml_dotted_keys_partial_files_and_node_sections(tmp_path):
     ('/**:\n  ros__parameters:\n    emg: {highpass_cutoff: 400.0}\n',
      'emg.highpass_cutoff = 400 Hz is outside \\[5, 200\\] Hz'),
     ('/**: [unclosed\n', 'not valid YAML'),
+    ('/**: {ros__parameters: {emg: {highpass_cutoff: ' + '9' * 400 + '}}}\n',
+     'emg.highpass_cutoff = an integer of 400 digits is outside \\[5, 200\\] Hz'),
+    ('/**: {ros__parameters: {emg: {highpass_cutoff: {x: 1}}}}\n',
+     "unknown parameter 'emg.highpass_cutoff': a mapping where a value belongs"),
+    ('/**: &a {ros__parameters: {emg: *a}}\n', "unknown parameter 'emg.ros__parameters'"),
+    ('/**: {ros__parameters: {emg: {highpass_cutoff: 4\udcff0}}}\n', 'not valid YAML'),
 ])
 def test_bad_yaml_files_name_the_file(tmp_path, text, message):
     path = tmp_path / 'bad.yaml'
-    path.write_text(text)
+    path.write_bytes(text.encode('utf-8', 'surrogateescape'))  # \udcff: the byte 0xff
     with pytest.raises(P.ParameterError, match=message) as error:
         P.load_yaml(path)
     assert str(error.value).startswith(str(path))

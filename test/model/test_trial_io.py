@@ -1,13 +1,13 @@
 """Trial readers: CSV, OpenSim files and the real walking directory, and their error messages."""
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from emg_ankle_control import trial_io
 from emg_ankle_control.trial_io import TrialError
+from rosgraph import REAL_WALKING
 
-WALK = Path('/work/shared/data/ceinms-rt-subject06-walk36')
+WALK = REAL_WALKING
 
 
 def write_csv(path, n=50, fs=100.0, **overrides):
@@ -44,6 +44,9 @@ def test_csv_column_overrides(tmp_path):
      "column 'time' line 32: step 0.02 s differs from the sample period 0.01 s"),
     ({'ankle_angle': np.linspace(-10, 10, 50)}, "column 'ankle_angle' line 2: -10 looks like "
      'degrees'),
+    ({'time': np.arange(50) * 1e-12}, "column 'time': sample period 1e-12 s is 1e+12 Hz, outside "
+     '[1, 100000] Hz'),
+    ({'time': np.arange(50) * 10.0}, "column 'time': sample period 10 s is 0.1 Hz, outside"),
 ])
 def test_csv_errors_name_file_column_and_line(tmp_path, overrides, message):
     path = write_csv(tmp_path / 'bad.csv', **overrides)
@@ -51,6 +54,20 @@ def test_csv_errors_name_file_column_and_line(tmp_path, overrides, message):
         trial_io.read_csv(path, envelope=False)
     assert str(error.value).startswith(f'{path}: {message}')
     assert '\n' not in str(error.value)
+
+
+def test_not_utf8_or_not_csv_names_the_file(tmp_path):
+    path = write_csv(tmp_path / 'b.csv')
+    path.write_bytes(b'\x80' + path.read_bytes())
+    with pytest.raises(TrialError, match=r'b.csv: byte 0 \(0x80\) is not UTF-8 text'):
+        trial_io.load_trial(path)
+    path.write_bytes(b'time,emg_ta,emg_gas,ankle_angle\n"' + b'1' * 200_000 + b'",0,0,0\n')
+    with pytest.raises(TrialError, match='b.csv: not a CSV file .*field larger'):
+        trial_io.load_trial(path)
+    sto = tmp_path / 'c.sto'
+    sto.write_bytes(b'header\nendheader\ntime\t\xff\n')
+    with pytest.raises(TrialError, match='c.sto: byte 22 '):
+        trial_io.load_trial(sto)
 
 
 def test_csv_too_short_and_not_a_number(tmp_path):

@@ -26,24 +26,20 @@ import numpy as np
 import yaml
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
-from rosbags.rosbag2 import (CompressionFormat, CompressionMode, Reader, ReaderError,
-                             StoragePlugin, Writer, WriterError)
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from emg_ankle_control.topics import (ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
+                                      TOPIC_INTACT_GRF, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG)
 from emg_ankle_control.trial import Trial
 
-TOPIC_EMG = '/emg/raw'
-TOPIC_INTACT_JOINT_STATES = '/intact/joint_states'
-TOPIC_INTACT_GRF = '/intact/grf'
+TOPIC_EMG = TOPIC_RAW_EMG
 EMG_TYPE = 'emg_ankle_msgs/msg/EmgSamples'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
 TRIAL_TOPIC_TYPES = {TOPIC_EMG: EMG_TYPE, TOPIC_INTACT_JOINT_STATES: JOINT_STATE_TYPE,
                      TOPIC_INTACT_GRF: WRENCH_TYPE}
-DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
-PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'
-ANKLE_JOINT = 'ankle'
 
 # custom_data keys of metadata.yaml (all values are strings)
 KEY_TASK = 'emg_ankle.task'
@@ -326,6 +322,10 @@ class BagMessage:
         return typestore().deserialize_cdr(self.data, self.msgtype)
 
 
+# _DAMAGE_NOTE: reading a damaged bag raises rosbags' ReaderError, and also the plain errors of
+# its parsers and of the decompressor on garbage (struct.error, OverflowError, TypeError,
+# AttributeError, zstd's ZstdError, MemoryError for a corrupt record length, ...), so the readers
+# turn every Exception raised while rosbags reads into a BagError naming the bag.
 def _describe(error: BaseException) -> str:
     text = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
     return text.rstrip('.')
@@ -355,7 +355,7 @@ def bag_info(path: str | Path) -> BagInfo:
         custom = {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
         return BagInfo(path, storage, topics, custom, int(info['starting_time'][
             'nanoseconds_since_epoch']), int(info['duration']['nanoseconds']))
-    except (yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+    except (yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as error:
         raise BagError(f'{path}: metadata.yaml is not rosbag2 metadata ({_describe(error)})'
                        ) from None
 
@@ -366,8 +366,7 @@ def _mcap_file_info(path: Path) -> BagInfo:
             topics = {name: (topic.msgtype, topic.msgcount)
                       for name, topic in reader.topics.items()}
             return BagInfo(path, 'mcap', topics, {}, reader.start_time, reader.duration)
-    except (ReaderError, OSError, EOFError, struct.error, ValueError, KeyError, IndexError,
-            AssertionError) as error:
+    except Exception as error:  # noqa: BLE001 (see _DAMAGE_NOTE)
         raise BagError(f'{path}: cannot read the MCAP file ({_describe(error)}); it may be '
                        'truncated or damaged') from None
 
@@ -391,8 +390,7 @@ def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
                 yield BagMessage(connection.topic, connection.msgtype, timestamp, bytes(data))
     except BagError:
         raise
-    except (ReaderError, WriterError, OSError, EOFError, struct.error, ValueError, KeyError,
-            IndexError, AssertionError) as error:
+    except Exception as error:  # noqa: BLE001 (see _DAMAGE_NOTE)
         raise BagError(f'{path}: cannot read the bag ({_describe(error)}); it may be truncated '
                        'or damaged') from None
 
@@ -529,6 +527,12 @@ def read_trial(path: str | Path, task: str | None = None) -> Trial:
         raise BagError(f'{path}: the streams {", ".join(t for t in by_topic if by_topic[t])} '
                        'have no common time span')
     time = emg_time[keep]
+    for name, values in ((f'{TOPIC_EMG} data', emg[:, keep]),
+                         (f'{TOPIC_INTACT_JOINT_STATES} position', angle),
+                         (f'{TOPIC_INTACT_JOINT_STATES} effort', torque),
+                         (f'{TOPIC_INTACT_GRF} force.z', grf_force if grf else None)):
+        if values is not None and not np.all(np.isfinite(values)):
+            raise BagError(f'{path}: {name} holds NaN or inf values')
     custom = info.custom_data
     return Trial(
         name=path.name,

@@ -2,17 +2,21 @@
 
 Every reader returns a :class:`~emg_ankle_control.trial.Trial` in SI units and the clinical angle
 convention, or raises :class:`TrialError` with one line naming the file, the column and the line.
+Text files must be UTF-8; the time base must be strictly increasing and uniform, at 1 Hz to
+100 kHz (``MIN_SAMPLE_RATE``, ``model.parameters.MAX_SAMPLE_RATE``).
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
 from .model.conventions import radians_from_degrees
+from .model.parameters import MAX_SAMPLE_RATE
 from .trial import Trial
 
 # Trial field -> column name of a project CSV file.
@@ -24,6 +28,8 @@ OPENSIM_COLUMNS = {'emg_ta': 'tib_ant_r', 'emg_gas': 'med_gas_r', 'ankle_angle':
 REQUIRED = ('emg_ta', 'emg_gas', 'ankle_angle')
 OPENSIM_SUFFIXES = ('.sto', '.mot')
 MIN_SAMPLES = 10
+# Sample rates a trial may have, Hz (the model's upper limit).
+MIN_SAMPLE_RATE = 1.0
 # |clinical angle| above this (rad, 143 deg) can only be degrees.
 MAX_ANGLE = 2.5
 # Sample intervals may differ from their median by this fraction (text rounding of times).
@@ -67,12 +73,22 @@ def _parse_rows(path: Path, names: list[str], lines: list[list[str]], first_line
     return _Table(path, names, rows, first_line, in_degrees)
 
 
-def _read_csv_table(path: Path) -> _Table:
+def _read_text(path: Path) -> str:
+    """The file as text (UTF-8), or TrialError naming the file and what is wrong."""
     try:
-        with path.open(newline='') as stream:
-            records = [r for r in csv.reader(stream) if r]
+        return path.read_bytes().decode('utf-8')
     except OSError as exc:
         raise TrialError(f'{path}: cannot read: {exc.strerror}') from None
+    except UnicodeDecodeError as exc:
+        raise TrialError(f'{path}: byte {exc.start} (0x{exc.object[exc.start]:02x}) is not '
+                         f'UTF-8 text: not a text trial file') from None
+
+
+def _read_csv_table(path: Path) -> _Table:
+    try:
+        records = [r for r in csv.reader(io.StringIO(_read_text(path), newline='')) if r]
+    except csv.Error as exc:
+        raise TrialError(f'{path}: not a CSV file ({exc})') from None
     if not records:
         raise TrialError(f'{path}: empty file')
     names = [name.strip() for name in records[0]]
@@ -80,10 +96,7 @@ def _read_csv_table(path: Path) -> _Table:
 
 
 def _read_opensim_table(path: Path) -> _Table:
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise TrialError(f'{path}: cannot read: {exc.strerror}') from None
+    lines = _read_text(path).splitlines()
     end = next((i for i, line in enumerate(lines) if line.strip().lower() == 'endheader'), None)
     if end is None or end + 1 >= len(lines):
         raise TrialError(f"{path}: no 'endheader' line followed by column names (not an OpenSim "
@@ -107,6 +120,10 @@ def _time_base(table: _Table) -> np.ndarray:
         raise TrialError(f"{table.path}: column 'time' line {table.first_line + bad[0] + 1}: "
                          f'{time[bad[0] + 1]:g} s is not after {time[bad[0]]:g} s')
     median = float(np.median(step))
+    if not MIN_SAMPLE_RATE <= 1.0 / median <= MAX_SAMPLE_RATE:
+        raise TrialError(f"{table.path}: column 'time': sample period {median:g} s is "
+                         f'{1.0 / median:g} Hz, outside [{MIN_SAMPLE_RATE:g}, '
+                         f'{MAX_SAMPLE_RATE:g}] Hz')
     bad = np.flatnonzero(np.abs(step - median) > UNIFORM_TOLERANCE * median)
     if bad.size:
         raise TrialError(f"{table.path}: column 'time' line {table.first_line + bad[0] + 1}: "

@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 
 from emg_ankle_control import bagio
 from emg_ankle_control.model.conventions import degrees_from_radians
+from emg_ankle_control.topics import TOPIC_ACTIVATION, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND
 from vsem_driver.safety import describe_faults
 
 from .errors import EvaluationError
@@ -41,9 +42,6 @@ from .metrics import nrmse, r2
 from .paper import TABLE_III, PaperAccuracy
 from .segmentation import RepetitionAverage, repetition_average, segment_repetitions
 
-TOPIC_ACTIVATION = '/emg/activation'
-TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
-TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
 ACTIVATION_TYPE = 'emg_ankle_msgs/msg/MuscleActivation'
 TORQUE_COMMAND_TYPE = 'emg_ankle_msgs/msg/AnkleTorque'
 PROSTHESIS_STATE_TYPE = 'emg_ankle_msgs/msg/ProsthesisState'

@@ -1,17 +1,16 @@
 """Activation dynamics, eqs. 1-2: envelope e(t) -> neural activation u(t) -> muscle activation a(t).
 
 Eq. 1, ``u(t) = alpha e(t - d) - beta1 u(t-1) - beta2 u(t-2)``, is an IIR filter
-(``scipy.signal.lfilter([alpha], [1, beta1, beta2])``) after a delay line of
-``round(d * sample_rate)`` samples; eq. 2 maps u to a with the shape factor A. Each muscle has its
+(``scipy.signal.lfilter([alpha], [1, beta1, beta2])``, run by ``emg.linear_filter``) after a
+delay line of ``round(d * sample_rate)`` samples; eq. 2 maps u to a with the shape factor A. Each muscle has its
 own d and A. :class:`ActivationDynamics` carries the delay line and filter state between packets.
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
-from .emg import check_two_rows
-from .parameters import MUSCLES, MskParameters, ParameterError
+from .emg import check_two_rows, linear_filter
+from .parameters import MUSCLES, MskParameters, check_sample_rate
 
 
 def delay_samples(delay: float, sample_rate: float) -> int:
@@ -42,7 +41,8 @@ def neural_activation(envelope: np.ndarray, alpha: float, beta1: float, beta2: f
     envelope = np.asarray(envelope, dtype=float)
     if state is None:
         state = np.zeros(envelope.shape[:-1] + (2,))
-    return signal.lfilter([alpha], [1.0, beta1, beta2], envelope, axis=-1, zi=state)
+    return linear_filter(np.array([alpha]), np.array([1.0, beta1, beta2]), envelope,
+                         np.asarray(state, dtype=float))
 
 
 def muscle_activation(neural: np.ndarray, shape_factor: float | np.ndarray) -> np.ndarray:
@@ -71,8 +71,7 @@ class ActivationDynamics:
     """
 
     def __init__(self, params: MskParameters, sample_rate: float) -> None:
-        if not sample_rate > 0:
-            raise ParameterError(f'sample_rate = {sample_rate:g} Hz must be > 0')
+        check_sample_rate(sample_rate)
         self._coefficients = (params.activation.alpha, params.activation.beta1,
                               params.activation.beta2)
         self.delays = tuple(delay_samples(params.muscle(m).delay, sample_rate) for m in MUSCLES)

@@ -39,9 +39,8 @@ def force_velocity(fibre_velocity: ArrayLike, max_velocity: ArrayLike, shape_k: 
     shape_k, force_n : float
         K and N of eq. 10.
     """
-    v = np.asarray(fibre_velocity, dtype=float)
-    vmax = np.asarray(max_velocity, dtype=float)
-    shortening = np.maximum(np.minimum(v, 0.0), -vmax)
+    v, vmax = fibre_velocity, max_velocity
+    shortening = np.maximum(np.minimum(v, 0.0), np.negative(vmax))
     lengthening = np.maximum(v, 0.0)
     concentric = (vmax + shortening) / (vmax - shape_k * shortening)
     eccentric = force_n + (force_n - 1.0) * (lengthening - vmax) / (

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import signal
+from scipy.signal import _sigtools
 
-from .parameters import MskParameters, ParameterError, replace
+from .parameters import MskParameters, ParameterError, check_sample_rate, replace
 
 # EMG channel names of the project (docs/architecture.md): row 0 and row 1 of every (2, n) array.
 CHANNELS = ('tibialis_anterior', 'gastrocnemius_medialis')
@@ -23,6 +24,34 @@ MVC_PEAKS = 3
 
 class CalibrationError(ValueError):
     """An MVC recording that does not show three clear contractions of a channel."""
+
+
+def linear_filter(b: np.ndarray, a: np.ndarray, x: np.ndarray,
+                  zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.lfilter(b, a, x, axis=-1, zi=zi)`` without its per-call argument checks.
+
+    Every IIR filter of the model (the high-pass sections, the moving average, eq. 1) runs
+    through this one function, in batch and streaming alike. It calls the compiled kernel that
+    ``lfilter`` ends in (``scipy.signal._sigtools._linear_filter``); ``lfilter``'s Python checks
+    and array-API conversions cost 5 us per call, which a one-sample packet pays four times
+    (docs/model.md, "Streaming cost"). ``test_emg.py`` checks it equals ``lfilter``.
+
+    Parameters
+    ----------
+    b, a : ndarray of float, shape (m,), (k,) with k >= 2
+        Numerator and denominator coefficients (``a[0]`` need not be 1).
+    x : ndarray of float, shape (..., n)
+        Input, filtered along the last axis.
+    zi : ndarray of float, shape (..., max(m, k) - 1)
+        Initial state (``lfilter``'s ``zi``).
+
+    Returns
+    -------
+    y : ndarray, shape (..., n)
+    zf : ndarray, shape (..., max(m, k) - 1)
+        The state after the last sample, for the next call.
+    """
+    return _sigtools._linear_filter(b, a, x, -1, zi)
 
 
 def check_two_rows(name: str, values: np.ndarray) -> np.ndarray:
@@ -48,14 +77,14 @@ class EmgProcessor:
     Notes
     -----
     The high-pass is the Butterworth design of ``scipy.signal.butter(..., output='sos')`` run as
-    a cascade of its second-order sections, one ``scipy.signal.lfilter`` per section with carried
-    state (what ``sosfilt`` does, without its per-call overhead: 43 us vs 11 us for one sample
-    here). It starts in the steady state of the first sample (``sosfilt_zi`` scaled by it), so an
-    electrode offset gives no start-up transient. The moving average over
+    a cascade of its second-order sections, one :func:`linear_filter` (``lfilter``) per section
+    with carried state (what ``sosfilt`` does, without its per-call overhead). It starts in the
+    steady state of the first sample (``sosfilt_zi`` scaled by it), so an electrode offset gives
+    no start-up transient. The moving average over
     ``taps = round(envelope_window * sample_rate)`` samples is the recursive boxcar
-    ``y[k] = y[k-1] + (x[k] - x[k-taps]) / taps`` (``lfilter`` with
+    ``y[k] = y[k-1] + (x[k] - x[k-taps]) / taps`` (:func:`linear_filter` with
     ``b = (1, 0, ..., 0, -1) / taps``, ``a = (1, -1)``), starting from zeros (samples before the
-    start taken as 0). Packet-wise and one-pass results are identical, because each ``lfilter``
+    start taken as 0). Packet-wise and one-pass results are identical, because each filter
     call continues from the carried state.
 
     Examples
@@ -69,8 +98,7 @@ class EmgProcessor:
 
     def __init__(self, params: MskParameters, sample_rate: float) -> None:
         emg = params.emg
-        if not sample_rate > 0:
-            raise ParameterError(f'sample_rate = {sample_rate:g} Hz must be > 0')
+        check_sample_rate(sample_rate)
         nyquist = sample_rate / 2.0
         if emg.highpass_cutoff >= nyquist:
             raise ParameterError(
@@ -83,6 +111,9 @@ class EmgProcessor:
         self.sample_rate = float(sample_rate)
         self._sos = signal.butter(emg.highpass_order, emg.highpass_cutoff, btype='highpass',
                                   fs=sample_rate, output='sos')
+        # (b, a) of each second-order section, contiguous, made once
+        self._sections = [(np.ascontiguousarray(section[:3]), np.ascontiguousarray(section[3:]))
+                          for section in self._sos]
         self._average_b = np.zeros(taps + 1)
         self._average_b[0], self._average_b[-1] = 1.0 / taps, -1.0 / taps
         self._mvc = np.array([[emg.mvc_dorsiflexor], [emg.mvc_plantarflexor]])
@@ -99,12 +130,11 @@ class EmgProcessor:
             self._highpass_state = (signal.sosfilt_zi(self._sos)[:, np.newaxis, :]
                                     * raw[np.newaxis, :, :1])
         filtered = raw
-        for index, section in enumerate(self._sos):
-            filtered, self._highpass_state[index] = signal.lfilter(
-                section[:3], section[3:], filtered, axis=-1, zi=self._highpass_state[index])
-        envelope, self._average_state = signal.lfilter(self._average_b, self._AVERAGE_A,
-                                                       np.abs(filtered), axis=-1,
-                                                       zi=self._average_state)
+        for index, (b, a) in enumerate(self._sections):
+            filtered, self._highpass_state[index] = linear_filter(
+                b, a, filtered, self._highpass_state[index])
+        envelope, self._average_state = linear_filter(self._average_b, self._AVERAGE_A,
+                                                      np.abs(filtered), self._average_state)
         return envelope / self._mvc
 
 

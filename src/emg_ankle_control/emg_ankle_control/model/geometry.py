@@ -33,10 +33,9 @@ def musculotendon_length(theta: ArrayLike, optimal_fibre_length: ArrayLike,
 
     ``length_sign`` +1 is the printed eq. 4, -1 its mirror (module docstring).
     """
-    theta = np.asarray(theta)
-    swing = np.sin(np.asarray(theta_max) - theta) - np.sin(np.asarray(theta_max) - theta_ref)
-    return (np.asarray(optimal_fibre_length) * np.cos(pennation_at_optimal) + tendon_slack_length
-            + np.asarray(length_sign) * max_moment_arm * swing)
+    swing = np.sin(np.subtract(theta_max, theta)) - np.sin(np.subtract(theta_max, theta_ref))
+    return (np.multiply(optimal_fibre_length, np.cos(pennation_at_optimal)) + tendon_slack_length
+            + np.multiply(length_sign, max_moment_arm) * swing)
 
 
 def musculotendon_length_derivative(moment_arm_value: ArrayLike,

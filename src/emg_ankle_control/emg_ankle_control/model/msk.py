@@ -22,7 +22,7 @@ from .activation import ActivationDynamics
 from .conventions import (degrees_from_radians, model_angle_from_clinical,
                           model_velocity_from_clinical)
 from .emg import EmgProcessor
-from .parameters import MUSCLES, MskParameters, ParameterError
+from .parameters import MUSCLES, MskParameters, check_sample_rate
 
 # eq. 12: the dorsiflexor's torque counts +, the plantarflexor's -.
 TORQUE_SIGNS = {'dorsiflexor': 1.0, 'plantarflexor': -1.0}
@@ -31,8 +31,8 @@ TORQUE_SIGNS = {'dorsiflexor': 1.0, 'plantarflexor': -1.0}
 def ankle_torque(dorsiflexor_force: ArrayLike, dorsiflexor_moment_arm: ArrayLike,
                  plantarflexor_force: ArrayLike, plantarflexor_moment_arm: ArrayLike) -> np.ndarray:
     """Eq. 12: ``tau = F_m,dorsi r_dorsi(theta) - F_m,plant r_plant(theta)``, N*m."""
-    return (np.asarray(dorsiflexor_force) * dorsiflexor_moment_arm
-            - np.asarray(plantarflexor_force) * plantarflexor_moment_arm)
+    return (np.multiply(dorsiflexor_force, dorsiflexor_moment_arm)
+            - np.multiply(plantarflexor_force, plantarflexor_moment_arm))
 
 
 @dataclass(frozen=True)
@@ -97,6 +97,15 @@ class MuscleModel:
             [params.contraction.max_velocity * m.optimal_fibre_length for m in muscles],
             [TORQUE_SIGNS[m] for m in MUSCLES],
         ])
+        self._column_views: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def _columns_for(self, ndim: int) -> tuple[np.ndarray, ...]:
+        """The rows of ``_columns`` as (2, 1, ..., 1) arrays that broadcast against ndim-D inputs."""
+        views = self._column_views.get(ndim)
+        if views is None:
+            views = tuple(self._columns.reshape(self._columns.shape + (1,) * ndim))
+            self._column_views[ndim] = views
+        return views
 
     def evaluate(self, activation_dorsiflexor: ArrayLike, activation_plantarflexor: ArrayLike,
                  ankle_angle: ArrayLike, ankle_velocity: ArrayLike) -> MskSample:
@@ -110,12 +119,15 @@ class MuscleModel:
             Where an angle leaves a muscle no fibre (``l_mt <= l_slack``): the message names the
             muscle and the ankle angle.
         """
-        a_d, a_p, angle, velocity = np.broadcast_arrays(
-            activation_dorsiflexor, activation_plantarflexor, ankle_angle, ankle_velocity)
+        values = (activation_dorsiflexor, activation_plantarflexor, ankle_angle, ankle_velocity)
+        try:  # (4, *shape): one conversion of all four when their shapes are equal
+            inputs = np.array(values, dtype=float)
+        except ValueError:  # shapes differ (numpy refuses a ragged array): broadcast them
+            inputs = np.array(np.broadcast_arrays(*values), dtype=float)
+        activation, angle, velocity = inputs[:2], inputs[2], inputs[3]
         (max_force, l_o, max_arm, phi_ref, slack, theta_ref, theta_max, length_sign, v_max,
-         torque_sign) = self._columns.reshape(self._columns.shape + (1,) * angle.ndim)
+         torque_sign) = self._columns_for(angle.ndim)
         c = self.params.contraction
-        activation = np.stack((a_d, a_p)).astype(float, copy=False)
         theta = model_angle_from_clinical(angle)
         arm = geometry.moment_arm(theta, max_arm, theta_max)
         l_mt = geometry.musculotendon_length(theta, l_o, phi_ref, slack, max_arm, theta_ref,
@@ -157,19 +169,18 @@ class AngleVelocityEstimator:
     """
 
     def __init__(self, sample_rate: float) -> None:
-        if not sample_rate > 0:
-            raise ParameterError(f'sample_rate = {sample_rate:g} Hz must be > 0')
+        check_sample_rate(sample_rate)
         self.sample_rate = float(sample_rate)
-        self._previous: float | None = None
+        self._previous: np.ndarray | None = None  # the last angle, shape (1,)
 
     def process(self, ankle_angle: ArrayLike) -> np.ndarray:
         """Velocities (n,) of the angles (n,) that follow the previous call's last one."""
         angle = np.asarray(ankle_angle, dtype=float).reshape(-1)
         if angle.size == 0:
             return angle.copy()
-        previous = angle[0] if self._previous is None else self._previous
-        self._previous = float(angle[-1])
-        return np.diff(angle, prepend=previous) * self.sample_rate
+        previous = angle[:1] if self._previous is None else self._previous
+        self._previous = angle[-1:].copy()
+        return (angle - np.concatenate((previous, angle[:-1]))) * self.sample_rate
 
 
 class Activation(NamedTuple):

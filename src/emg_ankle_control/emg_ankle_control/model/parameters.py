@@ -24,8 +24,21 @@ GEOMETRIES = ('paper', 'consistent')
 YAML_SECTION = '/**'
 
 
+# Highest signal rate the model accepts, Hz: 100x the usual 1 kHz EMG rate. Filter lengths and
+# delay lines grow with the rate (a 1 s envelope window at 1e5 Hz is 1e5 taps).
+MAX_SAMPLE_RATE = 100_000.0
+
+
 class ParameterError(ValueError):
     """A parameter value outside its range, of the wrong type, or unknown (one-line message)."""
+
+
+def check_sample_rate(sample_rate: float) -> float:
+    """``sample_rate`` (Hz) as a float, or ParameterError unless 0 < sample_rate <= 1e5 Hz."""
+    if not 0.0 < sample_rate <= MAX_SAMPLE_RATE:
+        raise ParameterError(f'sample_rate = {sample_rate:g} Hz is outside (0, '
+                             f'{MAX_SAMPLE_RATE:g}] Hz')
+    return float(sample_rate)
 
 
 class ParameterSpec(NamedTuple):
@@ -74,13 +87,18 @@ class ParameterSpec(NamedTuple):
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ParameterError(f'{self.name} = {value!r} is not a number')
+        unit = f' {self.unit}' if self.unit else ''
+        try:
+            as_float = float(value)
+        except OverflowError:  # an int beyond float range, e.g. 10**400
+            raise ParameterError(f'{self.name} = an integer of {len(str(abs(value)))} digits is '
+                                 f'outside {self.range_text()}') from None
         if isinstance(self.default, int):
-            if float(value) != int(value):
+            if as_float != int(value):
                 raise ParameterError(f'{self.name} = {value!r} is not an integer')
             number: float | int = int(value)
         else:
-            number = float(value)
-        unit = f' {self.unit}' if self.unit else ''
+            number = as_float
         inside = (self.minimum < number < self.maximum if self.exclusive
                   else self.minimum <= number <= self.maximum)
         if not math.isfinite(number) or not inside:
@@ -304,11 +322,18 @@ def replace(params: MskParameters, **dotted: Any) -> MskParameters:
     return from_flat({**to_flat(params), **dotted})
 
 
+# Parameter names have at most this many dotted parts (dorsiflexor.max_isometric_force).
+_MAX_NAME_PARTS = 2
+
+
 def _flatten(mapping: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for key, value in mapping.items():
         name = f'{prefix}{key}'
         if isinstance(value, Mapping):
+            if name.count('.') + 1 >= _MAX_NAME_PARTS:  # also ends a mapping that holds itself
+                raise ParameterError(f'unknown parameter {name!r}: a mapping where a value '
+                                     f'belongs (names have at most {_MAX_NAME_PARTS} parts)')
             flat.update(_flatten(value, f'{name}.'))
         else:
             flat[name] = value
@@ -329,7 +354,7 @@ def load_yaml(path: str | Path) -> MskParameters:
     """
     path = Path(path)
     try:
-        document = yaml.safe_load(path.read_text())
+        document = yaml.safe_load(path.read_bytes())  # bytes: yaml checks the encoding
     except OSError as exc:
         raise ParameterError(f'{path}: cannot read: {exc.strerror}') from None
     except yaml.YAMLError as exc:

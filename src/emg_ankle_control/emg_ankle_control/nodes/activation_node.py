@@ -7,7 +7,10 @@ message per EMG packet.
 
 Packets with NaN / inf samples are dropped (never propagated) and counted; a jump of the
 sequence counter is counted as lost packets, an older sequence number (reordered packet) is
-dropped. Both show on ``/diagnostics``.
+dropped; a packet stamp more than ``clock_jump_tolerance`` away from where the previous packet
+says it should be is counted as a clock jump. Raw EMG is watched for an electrode off (flat
+line), saturation and mains interference (``emg_ankle_control.emg_quality``, ``quality.*``
+parameters). All of it shows on ``/diagnostics``, naming the channel.
 
 Service ``~/calibrate_mvc`` (``CalibrateMvc``): collects the raw EMG for the given time while the
 user flexes each muscle maximally three times, takes per channel the mean of the three highest
@@ -18,6 +21,7 @@ state: a maximal contraction must not drive the prosthesis.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -26,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
+from emg_ankle_control.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
 from emg_ankle_control.model import activation as model_activation
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
@@ -44,8 +49,13 @@ NODE_DEFAULTS = {
     'input': 'auto',
     # The parameter YAML that calibrate_mvc writes back to (empty: writing is refused).
     'parameter_file': '',
+    # s: a packet stamp further than this from the one the previous packet implies is a jump
+    'clock_jump_tolerance': 0.25,
+    **{f'quality.{f.name}': f.default for f in dataclasses.fields(QualitySettings)},
 }
 INPUT_MODES = ('auto', 'raw', 'envelope')
+QUALITY_TEXT = {'flat': 'electrode off (flat line)', 'saturated': 'EMG saturated',
+                'mains': 'mains interference'}
 MAX_CALIBRATION_S = 120.0
 
 
@@ -57,6 +67,18 @@ class ActivationNode(Node):
         if self.settings['input'] not in INPUT_MODES:
             raise NodeConfigurationError(
                 f'input = {self.settings["input"]!r} is not allowed: use one of {INPUT_MODES}')
+        if not 0.001 <= self.settings['clock_jump_tolerance'] <= 10.0:
+            raise NodeConfigurationError(f'clock_jump_tolerance = '
+                                         f'{self.settings["clock_jump_tolerance"]} s is outside '
+                                         f'[0.001, 10] s')
+        try:
+            self.quality_settings = QualitySettings(**{
+                name.split('.', 1)[1]: value for name, value in self.settings.items()
+                if name.startswith('quality.')})
+        except QualityError as error:
+            raise NodeConfigurationError(str(error)) from None
+        self._quality_flags: set[tuple[str, str]] = set()
+        self._next_stamp = None  # ns, where the next packet should start
         self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
                                          self._check_node_parameters)
         self.health = Health(self, 'activation_node')
@@ -72,6 +94,8 @@ class ActivationNode(Node):
         for change in changes:
             if change.name == 'input' and change.value not in INPUT_MODES:
                 return f'input = {change.value!r} is not allowed: use one of {INPUT_MODES}'
+            if change.name.startswith('quality.') or change.name == 'clock_jump_tolerance':
+                return f'{change.name} is read at start-up: restart the node to change it'
         return ''
 
     def _rebuild(self, params: model_parameters.MskParameters) -> None:
@@ -84,6 +108,11 @@ class ActivationNode(Node):
             params = self.guard.params
             self.emg_processor = model_emg.EmgProcessor(params, sample_rate)
             self.activation_dynamics = model_activation.ActivationDynamics(params, sample_rate)
+            try:
+                self.quality = EmgQualityMonitor(self.quality_settings, sample_rate)
+            except QualityError as error:
+                self.quality = None
+                self.health.set(DiagnosticStatus.WARN, f'EMG quality not watched: {error}')
             self._sample_rate = sample_rate
 
     # -- the stream ------------------------------------------------------------------------
@@ -119,6 +148,7 @@ class ActivationNode(Node):
                 self.health.count('lost_packets', msg.sequence - self._last_sequence - 1)
                 self.health.set(DiagnosticStatus.WARN, 'EMG packets lost (sequence gap)')
         self._last_sequence = msg.sequence
+        self._check_clock(msg)
         block = self._channels(msg)
         if block is None:
             return
@@ -136,6 +166,8 @@ class ActivationNode(Node):
             self.health.count('malformed_packets')
             return
         self._ensure_filters(msg.sample_rate)
+        if not msg.is_envelope and self.quality is not None:
+            self._report_quality(self.quality.process(block))
         envelope = block if msg.is_envelope else self.emg_processor.process(block)
         neural, activation = self.activation_dynamics.process(envelope)
         out = MuscleActivation(header=msg.header, sequence=msg.sequence,
@@ -149,6 +181,31 @@ class ActivationNode(Node):
         out.activation_plantarflexor = activation[1].tolist()
         self.publisher.publish(out)
         self.health.count('packets')
+
+    def _check_clock(self, msg: EmgSamples) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if (self._next_stamp is not None and abs(stamp - self._next_stamp)
+                > self.settings['clock_jump_tolerance'] * 1e9):
+            self.health.count('clock_jumps')
+            self.health.set(DiagnosticStatus.WARN,
+                            f'clock jump: EMG stamps jumped by '
+                            f'{(stamp - self._next_stamp) * 1e-9:+.3f} s')
+        if msg.sample_rate > 0:
+            self._next_stamp = stamp + round(msg.samples_per_channel * 1e9 / msg.sample_rate)
+
+    def _report_quality(self, flags: dict[str, np.ndarray]) -> None:
+        channels = (self.settings['dorsiflexor_channel'], self.settings['plantarflexor_channel'])
+        now = {(kind, channel) for kind, values in flags.items()
+               for channel, flagged in zip(channels, values) if flagged}
+        for kind, channel in now - self._quality_flags:
+            self.health.count(f'{kind}_events_{channel}')
+        if now != self._quality_flags:
+            self._quality_flags = now
+            if now:
+                self.health.set(DiagnosticStatus.WARN, '; '.join(
+                    sorted(f'{QUALITY_TEXT[kind]}: {channel}' for kind, channel in now)))
+            else:
+                self.health.set(DiagnosticStatus.OK, 'EMG quality ok')
 
     # -- MVC calibration -------------------------------------------------------------------
     def _collect_raw(self, duration: float) -> tuple[np.ndarray, float]:
@@ -200,7 +257,7 @@ class ActivationNode(Node):
             self.health.set(DiagnosticStatus.ERROR, response.message)
             return response
         try:
-            mvc = model_emg.mvc_from_recording(raw, sample_rate, self.guard.params)
+            mvc = model_emg.mvc_from_recording(self.guard.params, sample_rate, raw)
         except ValueError as error:
             response.success = False
             response.message = str(error)

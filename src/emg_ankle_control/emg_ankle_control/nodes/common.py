@@ -14,6 +14,10 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from emg_ankle_control.model import parameters as model_parameters
+from emg_ankle_control.topics import (  # noqa: F401 (the nodes import the names from here)
+    ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, TOPIC_ACTIVATION, TOPIC_DIAGNOSTICS,
+    TOPIC_INTACT_JOINT_STATES, TOPIC_MSK_STATE, TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG,
+    TOPIC_TORQUE_COMMAND)
 from vsem_driver.runtime import NodeConfigurationError
 
 # Sensor and command topics: reliable, keep-last 1000 = 1 s at 1 kHz, so a node that stalls for
@@ -21,17 +25,6 @@ from vsem_driver.runtime import NodeConfigurationError
 STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
 
-TOPIC_RAW_EMG = '/emg/raw'
-TOPIC_ACTIVATION = '/emg/activation'
-TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
-TOPIC_MSK_STATE = '/msk/state'
-TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
-TOPIC_INTACT_JOINT_STATES = '/intact/joint_states'
-TOPIC_DIAGNOSTICS = '/diagnostics'
-
-DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
-PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'
-ANKLE_JOINT = 'ankle'
 
 
 def stamp_to_seconds(stamp: Time) -> float:

@@ -24,7 +24,9 @@ import math
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
+from emg_ankle_control.fault_injection import EmgFaultInjector, FaultCommandError, Packet
 from emg_ankle_control.model.msk import AngleVelocityEstimator
 from emg_ankle_control.nodes.common import (
     ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
@@ -56,6 +58,8 @@ NODE_DEFAULTS = {
     'lsl_stream_type': 'EMG',
     'lsl_channel_indices': [0, 1],  # the TA and GAS channels of the LSL stream
     'lsl_resolve_timeout': 10.0,  # s
+    # tests only: accept EMG faults on ~/inject_fault (emg_ankle_control.fault_injection)
+    'allow_fault_injection': False,
 }
 SOURCES = ('synthetic', 'file', 'lsl')
 FILE_EMG = {'auto': None, 'raw': False, 'envelope': True}
@@ -137,6 +141,10 @@ class EmgAcquisitionNode(Node):
                                                       STREAM_QOS)
         self.sequence = 0
         self.samples_sent = 0
+        self.injector = None
+        if s['allow_fault_injection']:
+            self.get_logger().warn('fault injection is allowed (~/inject_fault): tests only')
+            self.create_subscription(String, '~/inject_fault', self.on_inject_fault, 10)
         if s['source'] == 'lsl':
             from emg_ankle_control.nodes.lsl_source import LslSource
             self.lsl = LslSource(s['lsl_stream_name'], s['lsl_stream_type'],
@@ -194,18 +202,32 @@ class EmgAcquisitionNode(Node):
         msg.header.stamp = nanoseconds_to_stamp(stamp)
         self.intact_publisher.publish(msg)
 
+    def on_inject_fault(self, msg: String) -> None:
+        if self.injector is None:
+            rate = self.source.sample_rate if self.source is not None else self.lsl.sample_rate
+            self.injector = EmgFaultInjector(rate)
+        try:
+            started = self.injector.command(msg.data, self.get_clock().now().nanoseconds)
+        except FaultCommandError as error:
+            self.get_logger().error(str(error))
+            return
+        self.get_logger().warn(f'injected EMG fault {started}')
+        self.health.count('faults_injected')
+
     def _publish(self, first_stamp: int, block: np.ndarray, sample_rate: float,
                  is_envelope: bool) -> None:
-        msg = EmgSamples(sequence=self.sequence, sample_rate=sample_rate,
-                         channel_names=list(self.settings['channel_names']),
-                         samples_per_channel=block.shape[1], is_envelope=is_envelope,
-                         data=block.ravel().tolist())
-        msg.header.stamp = nanoseconds_to_stamp(first_stamp)
-        msg.header.frame_id = self.settings['source']
-        self.publisher.publish(msg)
+        packet = Packet(self.sequence, first_stamp, block)
         self.sequence += 1
         self.samples_sent += block.shape[1]
-        self.health.count('packets')
+        for out in (self.injector.apply(packet) if self.injector else [packet]):
+            msg = EmgSamples(sequence=out.sequence, sample_rate=sample_rate,
+                             channel_names=list(self.settings['channel_names']),
+                             samples_per_channel=out.block.shape[1], is_envelope=is_envelope,
+                             data=out.block.ravel().tolist())
+            msg.header.stamp = nanoseconds_to_stamp(out.stamp)
+            msg.header.frame_id = self.settings['source']
+            self.publisher.publish(msg)
+            self.health.count('packets')
 
     # -- lsl -------------------------------------------------------------------------------
     def on_lsl_tick(self) -> None:

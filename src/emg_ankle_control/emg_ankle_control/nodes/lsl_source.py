@@ -43,15 +43,19 @@ class LslSource:
         self._first_stamp = None  # LSL time (local clock) of the first buffered sample
 
     def packets(self, n: int, now_ros: int):
-        """Yield ``(first_stamp_ros_ns, block (2, n))`` for every complete packet received so far."""
+        """Yield ``(first_stamp_ros_ns, block (2, n))`` for every complete packet received so far.
+
+        ``now_ros`` is the ROS time (ns) just read by the caller; the LSL clock is read first
+        thing, so the two readings are as close together as possible.
+        """
+        # LSL local clock -> ROS time: the same instant now in both clocks.
+        lsl_to_ros = now_ros * 1e-9 - self._pylsl.local_clock()
         chunk, stamps = self.inlet.pull_chunk(timeout=0.0, max_samples=4096)
         if stamps:
             data = np.asarray(chunk, dtype=float)[:, self.channel_indices].T
             if self._first_stamp is None:
                 self._first_stamp = stamps[0] + self._offset
             self._samples = np.hstack([self._samples, data])
-        # LSL local clock -> ROS time: the same instant now in both clocks.
-        lsl_to_ros = now_ros * 1e-9 - self._pylsl.local_clock()
         while self._samples.shape[1] >= n:
             block, self._samples = self._samples[:, :n], self._samples[:, n:]
             yield round((self._first_stamp + lsl_to_ros) * 1e9), block
