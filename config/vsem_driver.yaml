@@ -12,6 +12,13 @@ vsem_driver_node:
     autostart: true                         # configure at start, activate once the device is heard
     autostart_timeout: 5.0                  # s, how long autostart waits for the device
     tick_rate: 200.0                        # Hz, watchdog / timeout checks; period <= timeouts / 4
+    # Who may command torque (docs/security.md): any other publisher of /ankle/torque_command
+    # -> FAULT_UNAUTHORISED, safe state; with a key file, unsigned / forged / replayed / stale
+    # commands are rejected (never sent). Make a key: python -m vsem_driver.command_auth --new-key PATH
+    allowed_command_publishers: [msk_node]  # node names (or /namespace/node)
+    command_publisher_grace: 0.5            # s, wait for the name of a just-discovered publisher (its commands are held)
+    command_key_file: ''                    # '' = commands not authenticated; else a 0600 key file (same as msk_node's)
+    command_max_age: 1.0                    # s, with a key: largest |now - header.stamp| accepted
     publish_command_latency: false         # true: ~/command_latency, s from EMG stamp to torque frame sent
     # Timeouts are sized for Python processes on a shared, loaded computer (stalls of 50-100 ms
     # were seen on the 2-core test machine); on a dedicated host they can be halved.

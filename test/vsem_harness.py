@@ -2,8 +2,10 @@
 
 :class:`Vsem` starts ``can_loopback_server`` (127.0.0.1, a free port), ``vsem_sim_node`` and
 ``vsem_driver_node`` (autostart) as separate processes through the ``ros_graph`` fixture, and
-connects this test process to the same bus as a third client that records every frame with its
-arrival time (``time.monotonic()``, the clock of the test's own events too).
+connects this test process to the same bus as a third client that records every frame with the
+time it went on the bus: the stamp the server's python-can virtual channel gives it (wall clock),
+converted to ``time.monotonic()``, the clock of the test's own events too. A busy test process
+receives frames in bursts; the server's stamp does not depend on that.
 """
 from __future__ import annotations
 
@@ -19,11 +21,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from vsem_driver import protocol as proto
+from vsem_driver.command_auth import sign_command
 from vsem_driver.transport import BusReader, open_bus
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PROTOCOL = proto.Protocol()
+PROBE_NODE = 'vsem_test_probe'
 
 
 class FrameRecorder:
@@ -31,14 +35,16 @@ class FrameRecorder:
 
     def __init__(self, url: str):
         self.bus = open_bus('remote', url)
+        self._wall_to_monotonic = time.monotonic() - time.time()
         self.frames = []
         self.errors = []
         self._lock = threading.Lock()
         self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
 
     def _on_frame(self, message) -> None:
+        t = message.timestamp + self._wall_to_monotonic if message.timestamp else time.monotonic()
         with self._lock:
-            self.frames.append((time.monotonic(), message))
+            self.frames.append((t, message))
 
     def decoded(self, since: float = 0.0) -> list[tuple[float, object]]:
         """(t, frame) of the frames since ``since``; malformed ones as the ProtocolError."""
@@ -51,6 +57,11 @@ class FrameRecorder:
             except proto.ProtocolError as error:
                 out.append((t, error))
         return out
+
+    def discard(self, before: float) -> None:
+        """Forget the frames older than ``before`` (a long run keeps its memory bounded)."""
+        with self._lock:
+            self.frames = [item for item in self.frames if item[0] >= before]
 
     def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
         return [(t, f) for t, f in self.decoded(since) if isinstance(f, frame_type)]
@@ -76,11 +87,13 @@ class Vsem:
         self.url = match.group(1)
         graph.start('vsem_driver', 'vsem_sim_node', '--ros-args', '--params-file',
                     str(CONFIG / 'vsem_sim.yaml'), '-p', f'can_channel:={self.url}', *sim_args)
+        # the test probe publishes commands too: it is an allowed command publisher
         graph.start('vsem_driver', 'vsem_driver_node', '--ros-args', '--params-file',
                     str(CONFIG / 'vsem_driver.yaml'), '-p', f'can_channel:={self.url}',
+                    '-p', f'allowed_command_publishers:=[msk_node,{PROBE_NODE}]',
                     *driver_args)
         self.recorder = FrameRecorder(self.url)
-        node = self.node = graph.node('vsem_test_probe')
+        node = self.node = graph.node(PROBE_NODE)
         self.states: list[tuple[float, ProsthesisState]] = []
         node.create_subscription(ProsthesisState, '/prosthesis/state',
                                  lambda msg: self.states.append((time.monotonic(), msg)), QOS)
@@ -94,6 +107,7 @@ class Vsem:
         self._stream = None
         self._next_command = 0.0
         self._sequence = 0
+        self.command_key: bytes | None = None   # set: commands are signed (command_auth)
 
     # -- readiness -------------------------------------------------------------------------
     def wait_ready(self, timeout: float = 20.0) -> None:
@@ -111,6 +125,10 @@ class Vsem:
                     and self.fault_pub.get_subscription_count() > 0
                     and self.set_enabled_client.service_is_ready())
         assert self.spin_until(connected, timeout), 'graph not ready:\n' + self.logs()
+        self.clear_startup_faults(timeout)
+
+    def clear_startup_faults(self, timeout: float = 20.0) -> None:
+        """Re-enable (as an operator would) until no fault a start-up stall latched remains."""
         deadline = time.monotonic() + timeout
         while self.last_state().driver_fault_bits and time.monotonic() < deadline:
             self.set_enabled(True)
@@ -138,6 +156,9 @@ class Vsem:
         msg.sequence = self._sequence
         self._sequence += 1
         msg.torque = torque
+        if self.command_key is not None:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            msg.header.frame_id = sign_command(self.command_key, msg.sequence, stamp, torque)
         self.published.append((time.monotonic(), torque))
         self.command_pub.publish(msg)
 

@@ -237,6 +237,30 @@ def test_enable_refused_before_the_device_is_heard():
     assert supervisor.tick(10.0).faults == 0   # nothing lost yet: nothing latched
 
 
+def test_unauthorised_publisher_latches_and_refuses_enable_while_present():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    assert supervisor.on_command_publishers(0.002, ()).enable
+    output = supervisor.on_command_publishers(0.003, ('/intruder',))
+    assert_safe(output, safety.FAULT_UNAUTHORISED)
+    assert '/intruder' in output.text
+    feed_device(supervisor, 0.004)
+    granted, reason = supervisor.request_enable(0.004)
+    assert not granted and '/intruder' in reason
+    supervisor.on_command_publishers(0.005, ())   # the intruder left: the latch stays...
+    assert_safe(supervisor.on_command(0.005, 5.0), safety.FAULT_UNAUTHORISED)
+    assert supervisor.request_enable(0.006)[0]    # ...until an enable request
+
+
+def test_unauthenticated_command_latches():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    output = supervisor.on_unauthenticated_command(0.002, 'torque command #7 is not signed')
+    assert_safe(output, safety.FAULT_UNAUTHORISED)
+    assert '#7' in output.text
+    assert supervisor.request_enable(0.003)[0]
+
+
 def test_disable_request_is_a_safe_state_without_fault():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
@@ -248,7 +272,8 @@ def test_disable_request_is_a_safe_state_without_fault():
 # Random event sequences: whatever happens, the torque sent is within limits, and the safe
 # state holds no later than one tick after any timeout.
 events = st.lists(st.tuples(
-    st.sampled_from(['command', 'state', 'heartbeat', 'status', 'can', 'enable', 'tick']),
+    st.sampled_from(['command', 'state', 'heartbeat', 'status', 'can', 'enable', 'tick',
+                     'intruder', 'unsigned']),
     st.floats(0.0, 0.08),                                     # time step
     st.one_of(st.floats(-500.0, 500.0), st.sampled_from([math.nan, math.inf])),  # torque/angle
 ), min_size=1, max_size=150)
@@ -280,6 +305,10 @@ def test_invariants_under_random_events(sequence):
             output = supervisor.on_device_status(t, True, 0)
         elif kind == 'can':
             output = supervisor.on_can_error(t, 'error frame')
+        elif kind == 'intruder':
+            output = supervisor.on_command_publishers(t, ('/intruder',) if value > 0 else ())
+        elif kind == 'unsigned':
+            output = supervisor.on_unauthenticated_command(t, 'not signed')
         elif kind == 'enable':
             supervisor.request_enable(t)
             output = supervisor.tick(t)

@@ -13,10 +13,13 @@ Lifecycle (docs/safety.md, docs/vsem_protocol.md):
 - ``autostart`` (parameter) configures at start-up and activates as soon as the device is heard
   (within ``autostart_timeout``); the lifecycle services work as usual.
 
-Data path: each fresh ``/ankle/torque_command`` -> :class:`~vsem_driver.safety.SafetySupervisor`
--> one torque frame. A frame reader thread decodes the device frames and publishes
-``/prosthesis/state`` and ``/prosthesis/joint_states`` on every state frame (lowest latency, no
-polling); a tick timer runs the watchdog and the device timeouts and sends the host heartbeat.
+Data path: each fresh ``/ankle/torque_command`` -> who may command torque
+(:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, checked at every tick from the ROS
+graph; with ``command_key_file``, the command's HMAC, sequence and stamp; docs/security.md) ->
+:class:`~vsem_driver.safety.SafetySupervisor` -> one torque frame. A frame reader thread decodes
+the device frames and publishes ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every
+state frame (lowest latency, no polling); a tick timer runs the watchdog and the device timeouts
+and sends the host heartbeat.
 ``~/set_enabled`` enables (clearing latched faults whose cause is gone) or disables.
 """
 from __future__ import annotations
@@ -35,6 +38,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from . import protocol as proto
+from .command_auth import (CommandAuthError, CommandPublisherCheck, CommandVerifier,
+                           PublisherVerdict, StaleCommandError, check_max_age, load_key)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import run_node
@@ -43,6 +48,7 @@ from .safety import (SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOu
 from .transport import BusReader, TransportError, open_bus
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TOPIC_COMMAND = '/ankle/torque_command'
 JOINT = 'ankle'
 DIAGNOSTICS_PERIOD_S = 1.0
 # Classes of SocketCAN error frames (linux/can/error.h), for the fault text.
@@ -67,6 +73,16 @@ PARAMETERS = {
     'autostart_timeout': (5.0, 'autostart waits this long for the device before giving up, s'),
     'tick_rate': (200.0, 'rate of the watchdog / timeout checks, Hz; its period must be at most '
                          'a quarter of every timeout'),
+    'allowed_command_publishers': (['msk_node'], 'nodes allowed to publish /ankle/torque_command '
+                                                 '(msk_node or /namespace/node); any other '
+                                                 'publisher: FAULT_UNAUTHORISED, safe state'),
+    'command_publisher_grace': (0.5, 'a publisher whose node name is not discovered yet is '
+                                     'waited for this long (its commands are held), s'),
+    'command_key_file': ('', 'shared key authenticating the commands (HMAC-SHA256 in '
+                             'header.frame_id, vsem_driver.command_auth); mode 0600; '
+                             '\'\' = commands are not authenticated'),
+    'command_max_age': (1.0, 'with command_key_file: largest |now - header.stamp| of an '
+                             'accepted command, s'),
     'publish_command_latency': (False, 'publish ~/command_latency (std_msgs/Float64, s): the time '
                                        'from a command\'s header.stamp (EMG acquisition) to the '
                                        'return of bus.send() of its torque frame (benchmarks)'),
@@ -93,6 +109,11 @@ class VsemDriverNode(LifecycleNode):
         self._reader: BusReader | None = None
         self._protocol: proto.Protocol | None = None
         self._supervisor: SafetySupervisor | None = None
+        self._publisher_check: CommandPublisherCheck | None = None
+        self._verifier: CommandVerifier | None = None
+        self._publisher_verdict = PublisherVerdict((), ())
+        self._command_publishers: tuple[str, ...] = ()   # as last judged
+        self._stale_commands = 0   # signed commands dropped for their stamp
         self._tick_timer = None
         self._autostart_timer = None
         self._active = False
@@ -101,8 +122,8 @@ class VsemDriverNode(LifecycleNode):
         self._state_pub = self.create_publisher(ProsthesisState, '/prosthesis/state', QOS)
         self._joint_pub = self.create_publisher(JointState, '/prosthesis/joint_states', QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(AnkleTorque, '/ankle/torque_command', self._on_torque_command,
-                                 QOS)
+        self._command_subscription = self.create_subscription(
+            AnkleTorque, TOPIC_COMMAND, self._on_torque_command, QOS)
         self.create_service(SetEnabled, '~/set_enabled', self._on_set_enabled)
         self._latency_pub = (self.create_publisher(Float64, '~/command_latency', QOS)
                              if self.get_parameter('publish_command_latency').value else None)
@@ -130,15 +151,31 @@ class VsemDriverNode(LifecycleNode):
         return SafetyLimits(**group(values(self, [n for n in PARAMETERS if n.startswith(
             'safety.')], overrides), 'safety'))
 
+    def _command_checks(self, overrides=None):
+        """(CommandPublisherCheck, CommandVerifier or None) of the parameters."""
+        params = values(self, ['allowed_command_publishers', 'command_publisher_grace',
+                               'command_key_file', 'command_max_age'], overrides)
+        check = CommandPublisherCheck(params['allowed_command_publishers'],
+                                      params['command_publisher_grace'])
+        check_max_age(params['command_max_age'])   # refused even while no key is used
+        if not params['command_key_file']:
+            return check, None
+        return check, CommandVerifier(load_key(params['command_key_file']),
+                                      params['command_max_age'])
+
     def _on_set_parameters(self, parameters) -> SetParametersResult:
+        overrides = {p.name: p.value for p in parameters}
+        try:
+            self._limits(overrides)
+            self._command_checks(overrides)
+        except SafetyLimitsError as error:
+            return SetParametersResult(successful=False, reason=f'safety.{error}')
+        except CommandAuthError as error:
+            return SetParametersResult(successful=False, reason=str(error))
         if self._bus is not None:
             return SetParametersResult(
                 successful=False, reason='parameters are read on configure: clean up the node, '
                                          'set them, configure again')
-        try:
-            self._limits({p.name: p.value for p in parameters})
-        except SafetyLimitsError as error:
-            return SetParametersResult(successful=False, reason=f'safety.{error}')
         return SetParametersResult(successful=True)
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -146,6 +183,7 @@ class VsemDriverNode(LifecycleNode):
         params = values(self, PARAMETERS)
         try:
             limits = self._limits()
+            publisher_check, verifier = self._command_checks()
             protocol = proto.load_protocol(params['protocol_file'])
             tick_period = 1.0 / params['tick_rate'] if params['tick_rate'] > 0 else float('inf')
             shortest = min(limits.command_timeout, limits.device_heartbeat_timeout,
@@ -157,7 +195,7 @@ class VsemDriverNode(LifecycleNode):
         except SafetyLimitsError as error:
             self.get_logger().error(f'configure failed: safety.{error}')
             return TransitionCallbackReturn.FAILURE
-        except (proto.ProtocolError, TransportError, ValueError) as error:
+        except (proto.ProtocolError, CommandAuthError, TransportError, ValueError) as error:
             self.get_logger().error(f'configure failed: {error}')
             return TransitionCallbackReturn.FAILURE
         now = time.monotonic()
@@ -165,20 +203,23 @@ class VsemDriverNode(LifecycleNode):
             self._protocol = protocol
             self._heartbeat_period = 1.0 / protocol.host_heartbeat.rate_hz
             self._supervisor = SafetySupervisor(limits, now)
+            self._publisher_check, self._verifier = publisher_check, verifier
+            self._publisher_verdict = PublisherVerdict((), ())
             self._reset_device_view()
             self._bus = bus
             self._apply(now, self._supervisor.tick(now))
         self._reader = BusReader(bus, self._on_frame, self._on_bus_error, name='vsem-can-reader')
         self._tick_timer = self.create_timer(tick_period, self._on_tick)
-        self.get_logger().info(f'configured: {params["can_interface"]} {params["can_channel"]}, '
-                               f'{limits}')
+        self.get_logger().info(
+            f'configured: {params["can_interface"]} {params["can_channel"]}, {limits}, command '
+            f'publishers allowed: {", ".join(publisher_check.allowed)}, commands '
+            f'{"authenticated (HMAC-SHA256)" if verifier else "not authenticated"}')
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         now = time.monotonic()
         with self._lock:
-            granted, text = self._supervisor.request_enable(now)
-            self._apply(now, self._supervisor.tick(now))
+            granted, text = self._request_enable(now)
         if not granted:
             self.get_logger().error(f'activate failed: {text}')
             return TransitionCallbackReturn.FAILURE
@@ -266,7 +307,21 @@ class VsemDriverNode(LifecycleNode):
         if not self._active:
             return
         now = time.monotonic()
+        try:
+            refusal = self._authentication_refusal(msg)
+        except StaleCommandError as error:   # not forwarded; the watchdog acts if it lasts
+            self._stale_commands += 1
+            self.get_logger().warning(f'dropped: {error}', throttle_duration_sec=1.0)
+            return
         with self._lock:
+            # a publisher matched since the last tick is judged before its command is used
+            if self._command_subscription.get_publisher_count() != len(self._command_publishers):
+                self._check_command_publishers(now)
+            if self._publisher_verdict.unidentified:
+                return   # held while a publisher's node is unknown: nothing says who sent it
+            if refusal:
+                self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
+                return
             counter = self._torque_counter
             self._apply(now, self._supervisor.on_command(now, msg.torque), torque_frame=True)
             frame_sent = self._torque_counter != counter
@@ -274,6 +329,29 @@ class VsemDriverNode(LifecycleNode):
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             self._latency_pub.publish(
                 Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
+
+    def _request_enable(self, now: float) -> tuple[bool, str]:
+        """Enable through the supervisor (under the lock); granted: the sequence starts anew."""
+        granted, text = self._supervisor.request_enable(now)
+        if granted and self._verifier is not None:
+            self._verifier.reset()
+        self._apply(now, self._supervisor.tick(now))
+        return granted, text
+
+    def _authentication_refusal(self, msg: AnkleTorque) -> str:
+        """Why the command's signature is refused ('' when accepted or not required); a stale
+        stamp raises :class:`StaleCommandError`."""
+        if self._verifier is None:
+            return ''
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            self._verifier.verify(msg.sequence, stamp, msg.torque, msg.header.frame_id,
+                                  self.get_clock().now().nanoseconds)
+        except StaleCommandError:
+            raise
+        except CommandAuthError as error:
+            return str(error)
+        return ''
 
     def _on_set_enabled(self, request, response):
         if not self._active:
@@ -283,8 +361,7 @@ class VsemDriverNode(LifecycleNode):
         now = time.monotonic()
         with self._lock:
             if request.enable:
-                response.success, response.message = self._supervisor.request_enable(now)
-                self._apply(now, self._supervisor.tick(now))
+                response.success, response.message = self._request_enable(now)
             else:
                 self._apply(now, self._supervisor.request_disable(now))
                 response.success = True
@@ -293,12 +370,22 @@ class VsemDriverNode(LifecycleNode):
         self._publish_state()
         return response
 
+    def _check_command_publishers(self, now: float) -> None:
+        """Judge the publishers of the command topic (ROS graph, ~40 us) and report intruders."""
+        infos = self.get_publishers_info_by_topic(TOPIC_COMMAND)
+        self._command_publishers = tuple(sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                                for i in infos))
+        self._publisher_verdict = self._publisher_check.update(
+            now, [(i.node_namespace, i.node_name, bytes(i.endpoint_gid).hex()) for i in infos])
+        self._apply(now, self._supervisor.on_command_publishers(
+            now, self._publisher_verdict.intruders))
+
     def _on_tick(self) -> None:
         now = time.monotonic()
         with self._lock:
             if self._bus is None:
                 return
-            self._apply(now, self._supervisor.tick(now))
+            self._check_command_publishers(now)
             if now >= self._next_heartbeat:
                 self._next_heartbeat = max(self._next_heartbeat + self._heartbeat_period, now)
                 self._send(now, proto.HostHeartbeat(self._heartbeat_counter))
@@ -449,6 +536,9 @@ class VsemDriverNode(LifecycleNode):
                 self._status.fault_bits) if self._protocol else ''),
             KeyValue(key='device_enabled', value=str(self._status.enabled)),
             KeyValue(key='commanded_torque', value=f'{self._commanded_torque:.3f}'),
+            KeyValue(key='command_publishers', value=', '.join(self._command_publishers)),
+            KeyValue(key='commands_authenticated', value=str(self._verifier is not None)),
+            KeyValue(key='stale_commands_dropped', value=str(self._stale_commands)),
         ]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()

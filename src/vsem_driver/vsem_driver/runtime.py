@@ -47,7 +47,14 @@ def spin_until_shutdown(node: Node, executor=None) -> None:
     executor.add_node(node)
     try:
         while node.context.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            try:
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            except RuntimeError:
+                # a signal shut the context down during spin_once: the events executor then
+                # fails on the entities being torn down ("Unable to convert call argument '0'
+                # to Python object", seen in a soak at SIGINT); that is the normal stop
+                if node.context.ok():
+                    raise
     finally:
         executor.remove_node(node)
         executor.shutdown()

@@ -9,9 +9,11 @@ reference the device must hold, whether its motor must be enabled, the latched f
 Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants below equal
 them): torque saturation to ``+-max_torque``; torque rate limit; command watchdog; NaN / inf /
 out-of-range commands rejected; ankle range of motion; device heartbeat and state timeouts;
-device fault bits; CAN errors. Any latched fault means the safe state: zero torque, motor
-disabled. Faults stay latched until :meth:`~SafetySupervisor.request_enable`, which clears them
-only when no cause persists, and refuses with the reason otherwise.
+device fault bits; CAN errors; unauthorised command publishers and unauthenticated commands
+(judged by :mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe
+state: zero torque, motor disabled. Faults stay latched until
+:meth:`~SafetySupervisor.request_enable`, which clears them only when no cause persists, and
+refuses with the reason otherwise.
 
 Modes: ``DISABLED`` (the initial mode, after a fault and after ``request_disable``); ``ARMED``
 (enable granted, waiting for the first fresh command: the motor is not enabled without a live
@@ -178,6 +180,7 @@ class SafetySupervisor:
         self._device_fault_bits = 0
         self._device_fault_text = ''
         self._bus_closed = ''
+        self._intruders: tuple[str, ...] = ()
 
     # -- state -------------------------------------------------------------------------------
     @property
@@ -283,6 +286,22 @@ class SafetySupervisor:
         self._latch(FAULT_CAN, text)
         return self.tick(t)
 
+    def on_command_publishers(self, t: float, intruders: tuple[str, ...]) -> TorqueOutput:
+        """The publishers of the command topic that are not allowed, now (empty: none).
+
+        Any intruder latches ``FAULT_UNAUTHORISED``; enable is refused while one is present.
+        """
+        self._intruders = tuple(intruders)
+        if intruders:
+            self._latch(FAULT_UNAUTHORISED, f'torque commands published by a node that is not '
+                                            f'allowed: {", ".join(intruders)}')
+        return self.tick(t)
+
+    def on_unauthenticated_command(self, t: float, text: str) -> TorqueOutput:
+        """A command refused by the authentication (``text``: why); it is never sent."""
+        self._latch(FAULT_UNAUTHORISED, f'{text}: rejected')
+        return self.tick(t)
+
     def tick(self, t: float) -> TorqueOutput:
         """Periodic check of the watchdog and the device timeouts at ``t``."""
         self._check_timeouts(t)
@@ -308,6 +327,9 @@ class SafetySupervisor:
         if self._device_fault_bits:
             causes.append(f'device reports faults 0x{self._device_fault_bits:04X} '
                           f'({self._device_fault_text})')
+        if self._intruders:
+            causes.append(f'torque commands published by a node that is not allowed: '
+                          f'{", ".join(self._intruders)}')
         if self._bus_closed:
             causes.append(f'CAN bus closed ({self._bus_closed}): re-configure the driver')
         return causes

@@ -9,7 +9,9 @@ heartbeat frames at their rates. Device behaviour (docs/simulator.md):
   fault bit is set; a disable frame, a host heartbeat timeout or a fault bit switch it off;
 - a torque frame whose rolling counter did not advance by one sets the ``command_counter``
   fault bit, a reference beyond ``model.max_motor_torque`` the ``command_range`` bit; both are
-  cleared by the next enable frame;
+  cleared by the next enable frame, or by a disable frame once a status frame has reported them
+  (the host is then in its safe state: it can re-enable); after a host heartbeat timeout the
+  counter resynchronises on the next torque frame (a new host session: a restarted driver);
 - malformed host frames are ignored (and logged).
 
 ROS inputs: ``/prosthesis/external_torque`` (std_msgs/Float64, N*m, + dorsiflexion),
@@ -150,6 +152,7 @@ class VsemSimNode(Node):
         self._enabled = False
         self._reference = 0.0
         self._latched_bits = 0
+        self._latched_reported = False   # a status frame has carried the latched bits
         self._host_heartbeat_t: float | None = None
         self._command_counter: int | None = None
         self._counters = {frame_type: 0 for frame_type in proto.DEVICE_FRAMES}
@@ -266,6 +269,8 @@ class VsemSimNode(Node):
             try:
                 frame = proto.decode(self._protocol, message)
                 if isinstance(frame, proto.TorqueCommand):
+                    if not self._host_alive(now):
+                        self._command_counter = None   # a new host session: resynchronise
                     proto.check_counter(self._protocol, frame, self._command_counter)
             except proto.CounterError as error:
                 self.get_logger().error(f'torque frame rejected: {error}')
@@ -291,6 +296,9 @@ class VsemSimNode(Node):
                 self._reference = 0.0
             else:
                 self._enabled = False
+                if self._latched_reported:   # the host has seen them: it is in its safe state
+                    self._latched_bits = 0
+                    self._command_counter = None
         elif isinstance(frame, proto.TorqueCommand):
             self._command_counter = frame.counter
             if abs(frame.torque) > self._model.parameters.max_motor_torque:
@@ -331,6 +339,7 @@ class VsemSimNode(Node):
                 if now >= next_status:
                     self._send(proto.DeviceStatus(self._enabled, not self._host_alive(now),
                                                   fault_bits, self._next(proto.DeviceStatus)))
+                    self._latched_reported = bool(self._latched_bits)
                     next_status += status_period
                 if now >= next_heartbeat:
                     self._send(proto.DeviceHeartbeat(self._next(proto.DeviceHeartbeat)))

@@ -35,12 +35,16 @@ from emg_ankle_control.nodes.common import (
     declare_model_parameters, declare_node_parameters, refuse_unknown_overrides,
     nanoseconds_to_stamp, stamp_to_nanoseconds)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
+from vsem_driver.command_auth import CommandKeyError, load_key, sign_command
 from vsem_driver.runtime import NodeConfigurationError, run_node
 
 NODE_DEFAULTS = {
     'angle_source': 'prosthesis',
     'angle_sync': 'latest',
     'max_angle_age': 0.05,  # s
+    # command authentication (docs/security.md): the key shared with vsem_driver_node, mode
+    # 0600; commands are signed (HMAC-SHA256 in header.frame_id). '' = unsigned.
+    'command_key_file': '',
 }
 ANGLE_SOURCES = ('prosthesis', 'intact')
 ANGLE_SYNCS = ('latest', 'stamp')
@@ -57,6 +61,11 @@ class MskNode(Node):
         reason = self._check_node_parameters_values(self.settings)
         if reason:
             raise NodeConfigurationError(reason)
+        try:
+            self._command_key = (load_key(self.settings['command_key_file'])
+                                 if self.settings['command_key_file'] else None)
+        except CommandKeyError as error:
+            raise NodeConfigurationError(str(error)) from None
         self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
                                          self._check_node_parameters)
         self.model = model_msk.MuscleModel(self.guard.params)
@@ -92,6 +101,8 @@ class MskNode(Node):
         values = {c.name: c.value for c in changes}
         if 'angle_source' in values:
             return 'angle_source cannot change at run time: restart the node'
+        if 'command_key_file' in values:
+            return 'command_key_file cannot change at run time: restart the node'
         reason = self._check_node_parameters_values(values)
         if not reason:
             self.settings.update({k: v for k, v in values.items() if k in NODE_DEFAULTS})
@@ -173,13 +184,15 @@ class MskNode(Node):
             self.health.count('nonfinite_torque_withheld')
             self.health.set(DiagnosticStatus.ERROR, 'model torque is not finite: withheld')
             return
-        stamp = nanoseconds_to_stamp(_last_sample_time(msg))
+        stamp_ns = _last_sample_time(msg)
+        stamp = nanoseconds_to_stamp(stamp_ns)
         command = AnkleTorque(sequence=msg.sequence, torque=torque,
                               dorsiflexor_torque=float(sample.dorsiflexor_torque),
                               plantarflexor_torque=float(sample.plantarflexor_torque),
                               ankle_angle=float(angle), ankle_velocity=float(velocity))
         command.header.stamp = stamp
-        command.header.frame_id = msg.header.frame_id
+        command.header.frame_id = (msg.header.frame_id if self._command_key is None else
+                                   sign_command(self._command_key, msg.sequence, stamp_ns, torque))
         self.torque_publisher.publish(command)
         state = MskState(sequence=msg.sequence, ankle_angle=float(angle),
                          ankle_velocity=float(velocity))

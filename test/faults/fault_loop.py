@@ -1,0 +1,171 @@
+"""The closed loop of the fault suite, its evidence, and the record of measured times to safe state.
+
+acquisition (synthetic sit-to-stand, 1 sample per message at 1 kHz) -> activation -> MSK ->
+driver -> simulated VSeM, with the user's leg coupled to the prosthesis (human coupling) so the
+ankle stays inside its range of motion. The harness of ``test/vsem_harness.py`` records every
+CAN frame as a third client; this module adds the controller nodes, ``/diagnostics`` and the
+commands, and the checks every fault case shares.
+
+Measured times go to :func:`record_time`: printed, and appended as JSON lines to the file named
+by ``EMG_ANKLE_FAULT_LOG`` (``scripts/fault_table.sh`` runs the suite several times and prints
+the max per case).
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from emg_ankle_msgs.msg import AnkleTorque
+from rosgraph import CONFIG, PROBE_QOS
+
+from vsem_driver import protocol as proto
+from vsem_driver.safety import SafetyLimits
+
+DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
+    'ros__parameters']
+SIM = yaml.safe_load((CONFIG / 'vsem_sim.yaml').read_text())['vsem_sim_node']['ros__parameters']
+LIMITS = SafetyLimits(**DRIVER['safety'])
+WATCHDOG = LIMITS.command_timeout
+TICK = 1.0 / DRIVER['tick_rate']
+HOST_HEARTBEAT_TIMEOUT = SIM['host_heartbeat_timeout']
+STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
+# Allowance for the scheduling of Python processes on two shared cores and for the recorder's
+# own delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
+SCHEDULING = 0.05
+TORQUE_QUANTUM = proto.Protocol().scales.torque / 2
+# the user's leg holds the prosthesis near the intact angle (weight-bearing task)
+COUPLING = ('-p', 'human_coupling_stiffness:=300.0', '-p', 'human_coupling_damping:=5.0')
+CONTROLLERS = ('emg_acquisition_node', 'activation_node', 'msk_node')
+DEVICE_SIDE = ('server', 'vsem_sim_node', 'vsem_driver_node')
+DRIVER_STATUS = 'vsem_driver_node: prosthesis'
+
+
+def record_time(case: str, seconds: float, bound: float) -> None:
+    """Report a measured time to safe state (s) of a fault case, with the bound it must meet."""
+    print(f'\nfault time: {case}: {1e3 * seconds:.1f} ms (bound {1e3 * bound:.0f} ms)')
+    path = os.environ.get('EMG_ANKLE_FAULT_LOG')
+    if path:
+        with open(path, 'a') as file:
+            file.write(json.dumps({'case': case, 'seconds': seconds, 'bound': bound}) + '\n')
+
+
+def controller_args(*extra: str) -> tuple[str, ...]:
+    return ('--ros-args', '--params-file', str(CONFIG / 'msk_params.yaml'), '--params-file',
+            str(CONFIG / 'graph.yaml'), *extra)
+
+
+class ClosedLoop:
+    """The three controller nodes started on a running :class:`vsem_harness.Vsem`."""
+
+    def __init__(self, graph, vsem, msk_args: tuple[str, ...] = (),
+                 record_commands: bool = False):
+        self.graph, self.vsem = graph, vsem
+        node = vsem.node
+        self.commands: list[tuple[float, AnkleTorque]] = []
+        self.diagnostics: list[tuple[float, DiagnosticArray]] = []
+        # 1 kHz more for the test process, which must keep up with the frames of the bus and
+        # /prosthesis/state on a loaded machine: only on request
+        if record_commands:
+            node.create_subscription(AnkleTorque, '/ankle/torque_command',
+                                     lambda m: self.commands.append((time.monotonic(), m)),
+                                     PROBE_QOS)
+        node.create_subscription(DiagnosticArray, '/diagnostics',
+                                 lambda m: self.diagnostics.append((time.monotonic(), m)), 1000)
+        graph.start('emg_ankle_control', 'msk_node', *controller_args(*msk_args))
+        graph.start('emg_ankle_control', 'activation_node', *controller_args())
+        # sit-to-stand: the angles of the task stay inside the driver's range of motion
+        graph.start('emg_ankle_control', 'emg_acquisition_node',
+                    *controller_args('-p', 'synthetic_task:=sit_to_stand'))
+        vsem.check = None
+        self.wait_running()
+
+    # -- state of the loop ---------------------------------------------------------------------
+    def running_since(self, t: float) -> bool:
+        """Since ``t`` commands become torque frames (one per command), the device reports its
+        motor enabled and the driver no fault (the torque itself may round to 0 at rest)."""
+        return (len(self.vsem.torque_frames(t)) > 50
+                and self.vsem.states and self.vsem.last_state().enabled
+                and not self.vsem.last_state().driver_fault_bits)
+
+    def wait_running(self, timeout: float = 40.0) -> None:
+        """Until the loop runs; a fault a start-up stall latched is cleared as an operator would."""
+        vsem = self.vsem
+        assert vsem.spin_until(lambda: len(vsem.torque_frames()) > 200, timeout), \
+            vsem.evidence(0.0)
+        self.recover()
+
+    def expect_alive(self, *dead: str) -> None:
+        """From now on every process but ``dead`` must stay alive (checked while spinning)."""
+        self.vsem.check = tuple(name for name in self.graph.processes if name not in dead)
+
+    def kill(self, name: str) -> float:
+        self.expect_alive(name)
+        t = time.monotonic()
+        self.graph.kill(name)
+        return t
+
+    # -- evidence --------------------------------------------------------------------------------
+    def statuses(self, name: str, since: float = 0.0):
+        return [s for t, a in self.diagnostics if t >= since for s in a.status if s.name == name]
+
+    def counter(self, name: str, key: str, since: float = 0.0) -> int:
+        """Largest value of the ``/diagnostics`` counter ``key`` of ``name`` since ``since``."""
+        return max((int(kv.value) for s in self.statuses(name, since) for kv in s.values
+                    if kv.key == key), default=0)
+
+    def diagnosed(self, name: str, words: str, since: float = 0.0) -> bool:
+        """A ``/diagnostics`` status of ``name`` since ``since`` says ``words``."""
+        return any(words in s.message for s in self.statuses(name, since))
+
+    def wait_diagnosed(self, name: str, words: str, since: float, timeout: float = 5.0) -> None:
+        assert self.vsem.spin_until(lambda: self.diagnosed(name, words, since), timeout), \
+            [s.message for s in self.statuses(name)][-5:]
+
+    def safe_state_after(self, t_onset: float, timeout: float = 2.0) -> float:
+        """Time of the safe state (zero torque frame, then disable frame) after ``t_onset``."""
+        vsem = self.vsem
+        assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_onset) is not None,
+                               timeout), vsem.evidence(t_onset)
+        return vsem.first_safe_state_after(t_onset)
+
+    def host_stalls(self, start: float, end: float) -> str:
+        """The longest gaps between host frames in [start, end] (a stalled driver process)."""
+        times = [t for t, f in self.vsem.recorder.decoded(start)
+                 if t <= end and isinstance(f, proto.HOST_FRAMES)]
+        gaps = sorted((b - a for a, b in zip(times, times[1:])), reverse=True)[:3]
+        return f'longest gaps between host frames: {[round(1e3 * g) for g in gaps]} ms'
+
+    def last_command_frame(self, t_safe: float) -> float:
+        """Time of the last torque frame of a command before the safe state at ``t_safe``
+        (the frame before the safe state's own zero torque frame)."""
+        times = [t for t, _ in self.vsem.torque_frames(t_safe - 5.0) if t <= t_safe]
+        return times[-2]
+
+    def assert_held_safe(self, t_safe: float, seconds: float = 0.5) -> None:
+        """For ``seconds`` after ``t_safe``: only zero torque frames, no enable frame."""
+        self.vsem.spin(seconds)
+        assert all(f.torque == 0.0 for _, f in self.vsem.torque_frames(t_safe))
+        assert not [f for _, f in self.vsem.recorder.of(proto.EnableCommand, t_safe) if f.enable]
+
+    def assert_frames_within_limits(self) -> None:
+        """Every torque frame on the bus so far is within ``safety.max_torque``."""
+        over = [f.torque for _, f in self.vsem.torque_frames()
+                if abs(f.torque) > LIMITS.max_torque + TORQUE_QUANTUM]
+        assert not over, f'{len(over)} torque frames above {LIMITS.max_torque} N*m: {over[:5]}'
+
+    def recover(self, timeout: float = 15.0) -> None:
+        """Re-enable as an operator would (again if a stall of the loaded machine latches a
+        timeout meanwhile); the loop must run again."""
+        vsem = self.vsem
+        start = time.monotonic()
+
+        def enabled_again():
+            if self.running_since(start):
+                return True
+            if vsem.last_state().driver_fault_bits:
+                vsem.set_enabled(True)
+            return False
+        assert vsem.spin_until(enabled_again, timeout), vsem.evidence(start)

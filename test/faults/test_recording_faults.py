@@ -1,0 +1,117 @@
+"""Faults of the recording tools: a damaged bag given to ``bag_play``, a full disk under
+``bag_record``.
+
+- A damaged bag (cut short, emptied, its metadata.yaml lost) is refused before anything is
+  published: exit 2, one ``error:`` line naming the bag and the damage, no traceback.
+- Bytes overwritten inside an uncompressed MCAP chunk are not detected (strict xfail): the MCAP
+  chunk CRCs are not checked, so altered message bytes would be played.
+- A full disk while recording (``RLIMIT_FSIZE`` on the recorder: writes fail with EFBIG, as with
+  ENOSPC): the recorder must stop with one ``error:`` line, and the bag must be readable with
+  every message it reported as written (strict xfail until bag_record handles write errors).
+"""
+from __future__ import annotations
+
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+from rosgraph import ROOT, executable
+from std_msgs.msg import String
+
+from emg_ankle_control import bagio
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
+BAG = ROOT / 'bags' / 'seated'
+FILE_SIZE_LIMIT = 300_000   # bytes, RLIMIT_FSIZE of the recorder ("the disk is full")
+
+
+def _damage(bag, kind: str) -> None:
+    mcap = next(bag.glob('*.mcap'))
+    size = mcap.stat().st_size
+    if kind == 'truncated':
+        with open(mcap, 'r+b') as file:
+            file.truncate(size // 2)
+    elif kind == 'empty':
+        mcap.write_bytes(b'')
+    elif kind == 'no_metadata':
+        (bag / 'metadata.yaml').unlink()
+    else:   # overwritten: 4 KiB of a pattern in the middle of the data
+        data = bytearray(mcap.read_bytes())
+        data[size // 3:size // 3 + 4096] = bytes(range(256)) * 16
+        mcap.write_bytes(bytes(data))
+
+
+def _play(ros_graph, bag) -> subprocess.CompletedProcess:
+    return ros_graph.run('emg_ankle_control', 'bag_play', str(bag), '--duration', '0.5',
+                         '--wait-for-subscribers', '0', timeout=60)
+
+
+@pytest.mark.parametrize('kind, words', [
+    ('truncated', 'it may be truncated or damaged'),
+    ('empty', 'seems to be empty'),
+    ('no_metadata', 'metadata.yaml is missing'),
+])
+def test_damaged_bag_is_refused_by_bag_play(ros_graph, tmp_path, kind, words):
+    bag = tmp_path / 'bag'
+    shutil.copytree(BAG, bag)
+    _damage(bag, kind)
+    done = _play(ros_graph, bag)
+    assert done.returncode == 2, done.stdout + done.stderr
+    errors = done.stderr.strip().splitlines()
+    assert len(errors) == 1 and errors[0].startswith(f'error: {bag}') and words in errors[0], \
+        done.stderr
+    assert 'bag_play:' not in done.stdout      # nothing was played
+
+
+@pytest.mark.xfail(strict=True, reason='bagio does not check MCAP chunk CRCs (bags area): an '
+                                       'overwritten chunk is played; see docs/faults.md')
+def test_overwritten_chunk_is_refused_by_bag_play(ros_graph, tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(BAG, bag)
+    _damage(bag, 'overwritten')
+    done = _play(ros_graph, bag)
+    assert done.returncode == 2 and done.stderr.startswith('error:'), done.stdout[-500:]
+
+
+def _limit_file_size() -> None:
+    """In the recorder's process: writes beyond the limit fail with EFBIG (no SIGXFSZ kill)."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT, FILE_SIZE_LIMIT))
+
+
+@pytest.mark.xfail(strict=True, reason='bag_record does not handle write errors yet (bags area): '
+                                       'it ends with a traceback and an unreadable bag')
+def test_full_disk_while_recording(ros_graph, tmp_path):
+    bag = tmp_path / 'recording'
+    log = tmp_path / 'bag_record.log'
+    recorder = subprocess.Popen(
+        [str(executable('emg_ankle_control', 'bag_record')), str(bag), '--topics',
+         '/fill=std_msgs/msg/String', '--duration', '15'],
+        env=ros_graph.env, stdout=open(log, 'w'), stderr=subprocess.STDOUT,
+        preexec_fn=_limit_file_size, start_new_session=True)
+    try:
+        node = ros_graph.node('disk_filler')
+        publisher = node.create_publisher(String, '/fill', 1000)
+        deadline = time.monotonic() + 25
+        payload = 'x' * 1000   # about 300 messages fill the "disk"
+        while recorder.poll() is None and time.monotonic() < deadline:
+            if publisher.get_subscription_count():
+                publisher.publish(String(data=payload))
+            ros_graph.spin_for(0.002)
+        status = recorder.wait(timeout=10)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait(timeout=10)
+    output = log.read_text()
+    assert status == 2 and 'Traceback' not in output, output[-3000:]
+    errors = [line for line in output.splitlines() if line.startswith('error:')]
+    assert len(errors) == 1 and 'File too large' in errors[0], output[-2000:]
+    reported = re.search(r'bag_record: /fill: (\d+) messages', output)
+    assert reported, output[-2000:]
+    messages = list(bagio.iter_messages(bag))
+    assert len(messages) == int(reported.group(1)) > 0

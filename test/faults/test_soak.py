@@ -1,0 +1,28 @@
+"""The soak (scripts/soak.sh) for one minute: seeded random faults into the 1 kHz closed loop;
+no torque frame over the limit, every fault reaches the safe state, no process dies."""
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pytest
+from rosgraph import ROOT
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(480)]
+
+
+def test_soak_one_minute(tmp_path):
+    report_path = tmp_path / 'soak.json'
+    done = subprocess.run(['bash', str(ROOT / 'scripts' / 'soak.sh'), '--minutes', '1',
+                           '--seed', '3', '--report', str(report_path), '--log-dir',
+                           str(tmp_path / 'logs')],
+                          capture_output=True, text=True, timeout=420)
+    print(done.stdout)
+    report = json.loads(report_path.read_text())
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert 'error' not in report
+    assert sum(report['faults_injected'].values()) >= 5
+    assert report['over_limit'] == 0 and report['nonzero_while_safe'] == 0
+    assert report['missed'] == []
+    assert report['torque_frames'] > 10_000
+    assert set(report['memory_mb']) >= {'vsem_driver_node', 'msk_node', 'activation_node'}
