@@ -1,4 +1,4 @@
-# Fitted by `fit` (emg-ankle, eq. 13): method de, seed 0
+# Fitted by `fit` (emg-ankle, eq. 13): method de-p5, seed 0
 # trials: ceinms-rt-subject06-walk36 [0:36.57 s]
 # fixed: none
 # training error 125.668 N^2 m^2, RMSE 11.21 N m, R^2 0.8530; on a bound: dorsiflexor.max_isometric_force, dorsiflexor.optimal_fibre_length, theta_ref, theta_max, dorsiflexor.shape_factor, plantarflexor.shape_factor

@@ -31,5 +31,5 @@ def test_minimise_on_a_bowl_and_unknown_method():
     found = minimise('de', bowl, 3, seed=5)
     assert np.allclose(found.x, 0.3, atol=1e-4)
     assert minimise('de', bowl, 3, seed=5).x.tolist() == found.x.tolist()
-    with pytest.raises(FitError, match="method = 'annealing' is not one of de, de-scipy"):
+    with pytest.raises(FitError, match="method = 'annealing' is not one of de, de-p5, de-scipy"):
         minimise('annealing', bowl, 3, seed=0)

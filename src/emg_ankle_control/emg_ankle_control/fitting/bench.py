@@ -76,7 +76,8 @@ def cost_per_sample(objective: TorqueObjective, repeats: int = 200) -> float:
 
 
 def run_benchmark(quick: bool = False, methods: tuple[str, ...] | None = None,
-                  seeds: int | None = None, progress=lambda text: None) -> dict:
+                  seeds: int | None = None, progress=lambda text: None,
+                  train_fraction: float = TRAIN_FRACTION) -> dict:
     """Fit the real trial with several methods and seeds; return the figures (module docstring).
 
     Parameters
@@ -90,9 +91,11 @@ def run_benchmark(quick: bool = False, methods: tuple[str, ...] | None = None,
         Seeds per method (overrides ``quick``'s choice).
     progress : callable
         Receives one line per finished run.
+    train_fraction : float
+        Leading fraction of the trial that is fitted (a smaller one makes a fast smoke test).
     """
     trial = load_real_trial()
-    head, _ = fraction_ranges(trial.time, TRAIN_FRACTION)
+    head, _ = fraction_ranges(trial.time, train_fraction)
     window = window_slice(trial.time, head)
     if methods is None:
         methods = ((DEFAULT_METHOD, 'de-scipy') if quick else
@@ -114,6 +117,7 @@ def run_benchmark(quick: bool = False, methods: tuple[str, ...] | None = None,
                      f'{objective.evaluations} evaluations')
     best = min(run['error'] for run in runs)
     summary: dict = {'trial': trial.name, 'training_samples': window.stop - window.start,
+                     'train_fraction': train_fraction,
                      'best_error': best, 'seeds': seeds, 'methods': {}}
     for method in methods:
         mine = [r for r in runs if r['method'] == method]

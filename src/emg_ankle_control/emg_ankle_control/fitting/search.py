@@ -53,12 +53,13 @@ def search_differential_evolution(batch: Batch, dimensions: int, rng: np.random.
                                   progress: Progress, *, popsize: int = 15, maxiter: int = 1000,
                                   tol: float = 0.01, strategy: str = 'best1bin',
                                   init: str = 'latinhypercube', mutation=(0.5, 1.0),
-                                  recombination: float = 0.7, polish: bool = True
-                                  ) -> SearchResult:
-    """``scipy.optimize.differential_evolution``, whole generations evaluated in one call
-    (``vectorized=True``, ``updating='deferred'``), L-BFGS-B polish of the best member.
+                                  recombination: float = 0.7, polish: bool = True,
+                                  vectorized: bool = False) -> SearchResult:
+    """``scipy.optimize.differential_evolution`` with an L-BFGS-B polish of the best member.
 
-    The keyword defaults are scipy's; ``METHODS`` holds the tuned settings.
+    The keyword defaults are scipy's, including one candidate per objective call with
+    immediate updating; ``vectorized=True`` evaluates whole generations in one call
+    (``updating='deferred'``). ``METHODS`` holds the tuned settings.
     """
     generation = [0]
 
@@ -67,14 +68,14 @@ def search_differential_evolution(batch: Batch, dimensions: int, rng: np.random.
         progress(f'generation {generation[0]}: best error {intermediate_result.fun:.6g}')
 
     def cost(X: np.ndarray):
-        # A generation arrives as (dimensions, m); the polish step sends single points.
+        # A vectorised generation arrives as (dimensions, m); single points are 1-D.
         return batch(X) if X.ndim == 2 else float(batch(X.reshape(-1, 1))[0])
 
     result = differential_evolution(
         cost, [(0.0, 1.0)] * dimensions,
         strategy=strategy, maxiter=maxiter, popsize=popsize, tol=tol, mutation=mutation,
         recombination=recombination, rng=rng, callback=report, polish=polish, init=init,
-        updating='deferred', workers=1, vectorized=True)
+        updating='deferred' if vectorized else 'immediate', workers=1, vectorized=vectorized)
     return SearchResult(np.clip(result.x, 0.0, 1.0), float(result.fun), int(result.nit),
                         str(result.message))
 
@@ -123,13 +124,19 @@ def search_multistart(batch: Batch, dimensions: int, rng: np.random.Generator,
     return best
 
 
-#: Method name -> (minimiser, keyword settings). ``de`` is the tuned default (docs/fitting.md);
-#: ``de-scipy`` is scipy's differential evolution with its default settings, kept as the
-#: benchmark's reference point.
+#: Method name -> (minimiser, keyword settings). ``de`` is the tuned default (docs/fitting.md):
+#: a small population (3 x 12 members), ``currenttobest1bin`` and a high crossover rate, whole
+#: generations per call. ``de-scipy`` is ``differential_evolution`` with scipy's default
+#: settings (one candidate per call), the benchmark's reference point. ``de-p5`` is the former
+#: default (popsize 5, ``best1bin``), with which config/fitted_subject06.yaml and the results
+#: table of docs/fitting.md were made.
 METHODS: dict[str, tuple[Callable[..., SearchResult], dict]] = {
     'de': (search_differential_evolution,
-           {'popsize': 5, 'strategy': 'best1bin', 'recombination': 0.9, 'tol': 0.01,
-            'init': 'latinhypercube'}),
+           {'popsize': 3, 'strategy': 'currenttobest1bin', 'recombination': 0.9, 'tol': 0.01,
+            'init': 'latinhypercube', 'vectorized': True}),
+    'de-p5': (search_differential_evolution,
+              {'popsize': 5, 'strategy': 'best1bin', 'recombination': 0.9, 'tol': 0.01,
+               'init': 'latinhypercube', 'vectorized': True}),
     'de-scipy': (search_differential_evolution, {}),
     'shgo': (search_shgo, {}),
     'multistart-lbfgsb': (search_multistart, {'local_method': 'L-BFGS-B'}),

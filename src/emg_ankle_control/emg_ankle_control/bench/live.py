@@ -1,0 +1,486 @@
+"""Live benchmark: the node graph at 1 kHz on the simulated VSeM, beside a bare rclpy relay chain.
+
+Graph run: ``scripts/start_graph.sh --sim`` on a ROS domain of its own (loopback discovery):
+synthetic EMG acquisition -> activation -> MSK -> driver -> simulated VSeM over the loopback CAN
+bus, with ``--set`` for the sample rate and packet size, the driver's
+``publish_command_latency`` and a human coupling of the simulator (the simulated ankle follows the
+synthetic subject's intact ankle, so the task stays inside the driver's range of motion) and
+device / watchdog timeouts of 1 s (``BENCH_TIMEOUTS``). A probe
+in this process subscribes:
+
+- ``/vsem_driver_node/command_latency`` (``Float64``): seconds from the ``AnkleTorque`` stamp
+  (acquisition time of the packet's last EMG sample) to the return of ``bus.send()`` of its torque
+  frame, published by the driver for every frame written;
+- ``/emg/raw`` and ``/ankle/torque_command``: sequence gaps (lost packets / withheld commands),
+  and the torque commands vs the frames written in the same stamp window.
+
+CPU per process: ``psutil`` CPU time over the measured window / wall time (100 % = one core).
+
+Bare run: the four processes of :mod:`emg_ankle_control.bench.relay` (same message types and
+sizes, executor and QoS), measured by the same probe on ``/bench/...``.
+
+Every run is bounded: the processes get a lifetime, and are stopped (SIGINT, then SIGTERM /
+SIGKILL by process id) at the end of the window.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import psutil
+import yaml
+
+from ..nodes.common import STREAM_QOS, stamp_to_nanoseconds
+from .figures import Figure
+
+ROOT = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[4]))
+START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
+#: The graph's control processes (the CPU target counts these) and the simulated hardware.
+GRAPH_NODES = ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node')
+HARDWARE = ('vsem_sim_node', 'can_loopback_server')
+RELAY_STAGES = ('source', 'activation', 'msk', 'sink')
+#: Simulator settings of the benchmark: the prosthesis follows the intact ankle
+#: (docs/simulator.md, human coupling).
+SIM_COUPLING = {'human_coupling_stiffness': '1000.0', 'human_coupling_damping': '20.0',
+                'human_load_scale': '1.0'}
+#: Device and watchdog timeouts of the benchmark, s (config: 0.1-0.2 s), and the longest wait for
+#: the command publisher's node name (0.5 s). A stall of a few hundred ms on a shared CPU would
+#: otherwise latch a fault and stop the torque frames for the rest of the run; with these, a
+#: stall shows as latency (the max) instead.
+BENCH_TIMEOUTS = {'vsem_driver_node:command_publisher_grace': '5.0',
+                  'vsem_driver_node:safety.command_timeout': '1.0',
+                  'vsem_driver_node:safety.device_heartbeat_timeout': '1.0',
+                  'vsem_driver_node:safety.state_timeout': '1.0',
+                  'vsem_sim_node:host_heartbeat_timeout': '1.0'}
+WARMUP_S = 3.0
+DRAIN_S = 2.0
+START_TIMEOUT_S = 45.0
+#: ROS domain of the benchmark (the tests use 1-100, scripts/demo.sh 101); EMG_ANKLE_BENCH_DOMAIN
+#: overrides it.
+DEFAULT_DOMAIN = 102
+
+
+@dataclass
+class Topics:
+    """Topic names a run is measured on."""
+
+    raw: str
+    command: str
+    latency: str
+
+
+GRAPH_TOPICS = Topics('/emg/raw', '/ankle/torque_command', '/vsem_driver_node/command_latency')
+BARE_TOPICS = Topics('/bench/hop0', '/bench/hop2', '/bench/command_latency')
+
+
+@dataclass
+class Recording:
+    """What the probe received: (sequence, stamp ns, receipt ns) rows and latency rows."""
+
+    raw: list = field(default_factory=list)
+    command: list = field(default_factory=list)
+    latency: list = field(default_factory=list)  # (latency s, receipt ns)
+
+
+class Probe:
+    """An rclpy node of this process on the run's domain, recording the measured topics."""
+
+    def __init__(self, domain_id: int, topics: Topics) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from std_msgs.msg import Float64
+
+        from emg_ankle_msgs.msg import AnkleTorque, EmgSamples
+        from vsem_driver.runtime import make_executor
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('bench_probe', context=self.context)
+        self.executor = make_executor(context=self.context)
+        self.executor.add_node(self.node)
+        self.clock = self.node.get_clock()
+        self.recording = Recording()
+        self.topics = topics
+
+        self.samples_per_packet: set[int] = set()
+
+        def stamped(rows):
+            def callback(msg):
+                rows.append((msg.sequence, stamp_to_nanoseconds(msg.header.stamp),
+                             self.clock.now().nanoseconds))
+            return callback
+
+        record_raw = stamped(self.recording.raw)
+
+        def raw(msg):
+            self.samples_per_packet.add(msg.samples_per_channel)
+            record_raw(msg)
+
+        def latency(msg):
+            self.recording.latency.append((msg.data, self.clock.now().nanoseconds))
+
+        self.node.create_subscription(EmgSamples, topics.raw, raw, STREAM_QOS)
+        self.node.create_subscription(AnkleTorque, topics.command,
+                                      stamped(self.recording.command), STREAM_QOS)
+        self.node.create_subscription(Float64, topics.latency, latency, STREAM_QOS)
+
+    def nodes_on_domain(self) -> list[str]:
+        return [name for name, _ in self.node.get_node_names_and_namespaces()
+                if name != 'bench_probe']
+
+    def spin(self, seconds: float, until=None, alive=None) -> bool:
+        """Spin for ``seconds`` or until ``until()``; False if ``alive()`` turns false."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            if until is not None and until():
+                return True
+            if alive is not None and not alive():
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return until is None or until()
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+
+class _Cpu:
+    """CPU seconds of named processes between ``start()`` and ``stop()``."""
+
+    def __init__(self, processes: dict[str, psutil.Process]) -> None:
+        self.processes = processes
+
+    def _times(self) -> dict[str, float]:
+        times = {}
+        for name, process in self.processes.items():
+            try:
+                t = process.cpu_times()
+                times[name] = t.user + t.system
+            except psutil.Error:
+                times[name] = float('nan')
+        return times
+
+    def start(self) -> None:
+        self._start, self._t0 = self._times(), time.monotonic()
+
+    def stop(self) -> dict[str, float]:
+        end, wall = self._times(), time.monotonic() - self._t0
+        return {name: 100.0 * (end[name] - self._start[name]) / wall for name in end}
+
+
+def _graph_processes(root_pid: int) -> dict[str, psutil.Process]:
+    """The node processes started by start_graph.sh (``root_pid``), by node name."""
+    found = {}
+    for child in psutil.Process(root_pid).children(recursive=True):
+        try:
+            cmdline = child.cmdline()
+        except psutil.Error:
+            continue
+        for name in GRAPH_NODES + HARDWARE:
+            if any(Path(part).name == name for part in cmdline[:2]):
+                found[name] = child
+    return found
+
+
+def _stop_process_tree(process: subprocess.Popen, children: dict[str, psutil.Process]) -> None:
+    """Stop start_graph.sh (SIGINT: it stops its nodes) and, by process id, what it leaves.
+
+    The loopback CAN server, started in the background by bash, ignores SIGINT: once the nodes
+    have stopped it gets SIGTERM; anything still there after 10 s gets SIGKILL.
+    """
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    nodes = [p for name, p in children.items() if name != 'can_loopback_server']
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(_exists(p) for p in nodes):
+        time.sleep(0.1)
+    for p in children.values():
+        if _exists(p):
+            p.terminate()
+    try:
+        process.wait(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(timeout=5.0)
+    for p in children.values():
+        if _exists(p):
+            p.kill()
+
+
+def _exists(process: psutil.Process) -> bool:
+    try:
+        return process.is_running() and process.status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+
+
+def _env(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    env.pop('ROS_STATIC_PEERS', None)
+    return env
+
+
+@dataclass
+class RunResult:
+    """One measured run: latencies (s), loss counts, CPU per process (% of one core)."""
+
+    label: str
+    seconds: float
+    latency: np.ndarray
+    raw_gaps: int
+    command_gaps: int
+    commands: int
+    frames: int
+    cpu: dict
+    stages: dict
+    problems: list
+
+    def summary(self) -> dict:
+        ms = 1e3 * self.latency
+        percentile = (lambda q: float(np.percentile(ms, q))) if ms.size else (lambda q: np.nan)
+        return {'label': self.label, 'seconds': self.seconds, 'frames': self.frames,
+                'commands': self.commands, 'latency_ms': {
+                    'p50': percentile(50), 'p99': percentile(99),
+                    'max': float(ms.max()) if ms.size else np.nan},
+                'lost_emg_packets': self.raw_gaps, 'lost_commands': self.command_gaps,
+                'commands_without_frame': self.commands - self.frames,
+                'cpu_percent': self.cpu, 'stages_ms': self.stages, 'problems': self.problems}
+
+
+def _gaps(rows: list, window: tuple[int, int]) -> int:
+    """Sequence numbers missing between the first and last row stamped within ``window``."""
+    sequences = sorted({seq for seq, stamp, _ in rows if window[0] <= stamp < window[1]})
+    if len(sequences) < 2:
+        return 0
+    return (sequences[-1] - sequences[0] + 1) - len(sequences)
+
+
+def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psutil.Process],
+             alive, rate: float, samples_per_packet: int) -> RunResult:
+    """Wait for the latency stream, warm up, and measure ``seconds`` of it."""
+    problems = []
+    recording = probe.recording
+    if not probe.spin(START_TIMEOUT_S, until=lambda: len(recording.latency) > 100, alive=alive):
+        problems.append(f'no {probe.topics.latency} messages within {START_TIMEOUT_S:g} s')
+    probe.spin(WARMUP_S, alive=alive)
+    cpu = _Cpu(processes)
+    cpu.start()
+    start = probe.clock.now().nanoseconds
+    running = probe.spin(seconds, alive=alive)
+    end = probe.clock.now().nanoseconds
+    usage = cpu.stop()
+    if not running:
+        problems.append('a process of the run stopped during the measurement')
+    packet_period = samples_per_packet / rate
+    expected = samples_per_packet
+    if probe.samples_per_packet != {expected}:
+        problems.append(f'EMG packets of {sorted(probe.samples_per_packet)} samples, expected '
+                        f'{expected}: the run is not valid')
+    for topic in (probe.topics.raw, probe.topics.command):
+        if probe.node.count_publishers(topic) > 1:
+            problems.append(f'{probe.node.count_publishers(topic)} publishers on {topic}: another '
+                            f'graph shares the ROS domain, the run is not valid')
+    # let the messages of the window's last packets arrive (the probe may lag on a busy CPU)
+    probe.spin(DRAIN_S, alive=alive)
+    # Stamp window on the packet grid; a frame belongs to it when stamp = receipt - latency
+    # (slightly after the stamp: the latency message travels after the frame is written).
+    period_ns = packet_period * 1e9
+    window = (start, end)
+    commands = sum(1 for _, stamp, _ in recording.command if window[0] <= stamp < window[1])
+    frames_in = [(value, receipt) for value, receipt in recording.latency
+                 if window[0] - 0.1 * period_ns <= receipt - value * 1e9 < window[1]
+                 - 0.1 * period_ns]
+    latency = np.array([value for value, _ in frames_in])
+    stages = {}
+    for name, rows in (('stamp_to_raw_at_probe', recording.raw),
+                       ('stamp_to_command_at_probe', recording.command)):
+        delays = np.array([(receipt - stamp) * 1e-6 for _, stamp, receipt in rows
+                           if window[0] <= stamp < window[1]])
+        if delays.size:
+            stages[name] = {'p50': float(np.percentile(delays, 50)),
+                            'p99': float(np.percentile(delays, 99))}
+    return RunResult(label, (window[1] - window[0]) * 1e-9, latency,
+                     _gaps(recording.raw, window), _gaps(recording.command, window), commands,
+                     len(frames_in), usage, stages, problems)
+
+
+def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
+    """config/graph.yaml with the acquisition's sample rate and packet size, written to ``path``.
+
+    (A ``--set`` of these does not take effect: start_graph.sh passes it as ``-p``, which loses
+    against the node's own section of graph.yaml when msk_params.yaml's ``/**`` comes first.)
+    """
+    graph = yaml.safe_load((ROOT / 'config' / 'graph.yaml').read_text())
+    acquisition = graph['emg_acquisition_node']['ros__parameters']
+    acquisition['sample_rate'] = float(rate)
+    acquisition['samples_per_packet'] = int(samples_per_packet)
+    path.write_text(yaml.safe_dump(graph, sort_keys=False))
+    return path
+
+
+def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
+              domain_id: int | None = None, log_dir: Path | None = None) -> RunResult:
+    """The graph with the simulated VSeM (module docstring), measured for ``seconds``."""
+    domain_id = domain_id or int(os.environ.get('EMG_ANKLE_BENCH_DOMAIN', DEFAULT_DOMAIN))
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix='emg_ankle_bench_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    label = f'graph {rate:g} Hz x{samples_per_packet}'
+    graph_file = _bench_graph_file(log_dir / f'{label.replace(" ", "_")}.graph.yaml', rate,
+                                   samples_per_packet)
+    settings = {
+        'vsem_driver_node:publish_command_latency': 'true',
+        **{f'vsem_sim_node:{k}': v for k, v in SIM_COUPLING.items()},
+        **BENCH_TIMEOUTS,
+    }
+    command = [str(START_GRAPH), '--sim', '--graph', str(graph_file),
+               '--log-dir', str(log_dir / label.replace(' ', '_'))]
+    for key, value in settings.items():
+        command += ['--set', f'{key}:={value}']
+    probe = Probe(domain_id, GRAPH_TOPICS)
+    try:
+        busy = probe.spin(1.5, until=lambda: bool(probe.nodes_on_domain()))
+        if busy:
+            raise RuntimeError(f'ROS domain {domain_id} is in use ({probe.nodes_on_domain()}): '
+                               f'set EMG_ANKLE_BENCH_DOMAIN to a free one')
+        output = open(log_dir / f'{label.replace(" ", "_")}.out', 'w')
+        process = subprocess.Popen(command, env=_env(domain_id), stdout=output,
+                                   stderr=subprocess.STDOUT, start_new_session=True)
+        processes: dict[str, psutil.Process] = {}
+        try:
+            up = probe.spin(START_TIMEOUT_S, alive=lambda: process.poll() is None,
+                            until=lambda: 'graph up' in Path(output.name).read_text())
+            if not up:
+                raise RuntimeError(f'the graph did not come up: {Path(output.name).read_text()[-2000:]}')
+            processes = _graph_processes(process.pid)
+            result = _measure(probe, label, seconds, processes,
+                              alive=lambda: process.poll() is None, rate=rate,
+                              samples_per_packet=samples_per_packet)
+            # faults of the driver up to the end of the measurement (not of the shutdown)
+            text = Path(output.name).read_text(errors='replace')
+            result.problems += sorted(set(re.findall(r'safe state: [^\n]*', text)))[:5]
+        finally:
+            _stop_process_tree(process, processes)
+            output.close()
+        return result
+    finally:
+        probe.close()
+
+
+def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
+                   domain_id: int | None = None) -> RunResult:
+    """The four relay processes of :mod:`.relay`, measured like the graph."""
+    domain_id = domain_id or int(os.environ.get('EMG_ANKLE_BENCH_DOMAIN', DEFAULT_DOMAIN))
+    label = f'bare chain {rate:g} Hz x{samples_per_packet}'
+    lifetime = START_TIMEOUT_S + WARMUP_S + seconds + 20.0
+    probe = Probe(domain_id, BARE_TOPICS)
+    started: list[subprocess.Popen] = []
+    try:
+        if probe.spin(1.5, until=lambda: bool(probe.nodes_on_domain())):
+            raise RuntimeError(f'ROS domain {domain_id} is in use ({probe.nodes_on_domain()}): '
+                               f'set EMG_ANKLE_BENCH_DOMAIN to a free one')
+        # downstream first, so the chain is connected when the source starts
+        for stage in reversed(RELAY_STAGES):
+            started.append(subprocess.Popen(
+                [sys.executable, '-m', 'emg_ankle_control.bench.relay', stage,
+                 '--rate', str(rate), '--samples-per-packet', str(samples_per_packet),
+                 '--lifetime', str(lifetime)],
+                env=_env(domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                start_new_session=True))
+            if stage == 'activation':
+                probe.spin(1.0)
+        processes = {f'relay_{stage}': psutil.Process(p.pid)
+                     for stage, p in zip(reversed(RELAY_STAGES), started)}
+        return _measure(probe, label, seconds, processes,
+                        alive=lambda: all(p.poll() is None for p in started), rate=rate,
+                        samples_per_packet=samples_per_packet)
+    finally:
+        for p in started:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in started:
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5.0)
+        probe.close()
+
+
+def _latency_figures(prefix: str, run: RunResult, note: str) -> list[Figure]:
+    s = run.summary()
+    lat = s['latency_ms']
+    return [
+        Figure(f'{prefix}.latency_p50', lat['p50'], 'ms', None, note),
+        Figure(f'{prefix}.latency_p99', lat['p99'], 'ms', '<= 2', note),
+        Figure(f'{prefix}.latency_max', lat['max'], 'ms', '<= 10', note),
+        Figure(f'{prefix}.lost_emg_packets', s['lost_emg_packets'], 'packets', '<= 0',
+               'sequence gaps on /emg/raw at the probe'),
+        Figure(f'{prefix}.lost_commands', s['lost_commands'], 'commands', '<= 0',
+               'sequence gaps on /ankle/torque_command at the probe'),
+        Figure(f'{prefix}.commands_without_frame', s['commands_without_frame'], 'commands',
+               '<= 0', 'torque commands minus torque frames written, same stamp window'),
+    ]
+
+
+def _cpu(run: RunResult, names) -> float:
+    return float(sum(run.cpu.get(name, np.nan) for name in names))
+
+
+def run(seconds: float = 60.0, scaling_seconds: float = 20.0, progress=print
+        ) -> tuple[list[Figure], dict]:
+    """All live runs, one after the other: graph and bare chain with 1 and 10 samples per packet
+    at 1 kHz, then the graph at 2 and 4 kHz (1 sample per packet) for the CPU scaling."""
+    plan = [(f'{kind}_{packet}', runner, seconds, 1000.0, packet)
+            for packet in (1, 10)
+            for kind, runner in (('graph', run_graph), ('bare', run_bare_chain))]
+    plan += [(f'graph_{rate:g}', run_graph, scaling_seconds, rate, 1) for rate in (2000.0, 4000.0)]
+    runs = {}
+    for key, runner, duration, rate, packet in plan:
+        progress(f'live: {key}: {rate:g} Hz, {packet} sample(s) per message, {duration:g} s')
+        started = time.monotonic()
+        runs[key] = runner(duration, rate, packet)
+        summary = runs[key].summary()
+        progress(f'  latency {summary["latency_ms"]}, lost {summary["lost_emg_packets"]} / '
+                 f'{summary["lost_commands"]}, commands - frames '
+                 f'{summary["commands_without_frame"]}, {time.monotonic() - started:.0f} s')
+    return figures_from_runs(runs), {key: run.summary() for key, run in runs.items()}
+
+
+def figures_from_runs(runs: dict[str, RunResult]) -> list[Figure]:
+    """The live figures from the runs of :func:`run` (keys ``graph_1``, ``bare_1``,
+    ``graph_10``, ``bare_10``, ``graph_2000``, ``graph_4000``)."""
+    figures = []
+    for packet in (1, 10):
+        graph, bare = runs[f'graph_{packet}'], runs[f'bare_{packet}']
+        name = f'live.x{packet}'
+        figures += _latency_figures(
+            name, graph, f'acquisition stamp -> bus.send() returned, 1 kHz, {packet} sample(s)'
+                         f'/message, {graph.seconds:.0f} s')
+        figures.append(Figure(f'{name}.bare_chain_latency_p99',
+                              bare.summary()['latency_ms']['p99'], 'ms', None,
+                              '4 bare rclpy relay processes, same messages, executor, QoS'))
+        figures.append(Figure(f'{name}.overhead_p99_graph_over_bare',
+                              graph.summary()['latency_ms']['p99']
+                              / bare.summary()['latency_ms']['p99'], 'ratio', '<= 1.5',
+                              'graph p99 / bare chain p99, same run'))
+        figures.append(Figure(f'{name}.cpu_graph', _cpu(graph, GRAPH_NODES), '% of one core',
+                              '<= 100', 'acquisition + activation + MSK + driver (psutil)'))
+        figures.append(Figure(f'{name}.cpu_simulated_hardware', _cpu(graph, HARDWARE),
+                              '% of one core', None, 'VSeM simulator + loopback CAN server'))
+        figures.append(Figure(f'{name}.cpu_bare_chain', _cpu(bare, bare.cpu), '% of one core',
+                              None, 'the 4 relay processes'))
+    for rate, key in ((1000, 'graph_1'), (2000, 'graph_2000'), (4000, 'graph_4000')):
+        figures.append(Figure(f'scaling.cpu_graph_{rate // 1000}khz',
+                              _cpu(runs[key], GRAPH_NODES), '% of one core', None,
+                              f'graph at {rate} Hz, 1 sample/message (4 control nodes)'))
+    return figures

@@ -1,0 +1,142 @@
+"""One process of the bare rclpy relay chain, the baseline of the live-graph benchmark.
+
+    python -m emg_ankle_control.bench.relay STAGE [--rate HZ] [--samples-per-packet N]
+                                            [--prefix /bench] [--lifetime S]
+
+Four processes, like the graph's acquisition -> activation -> MSK -> driver, pass the graph's own
+message types and sizes, with its executor (``vsem_driver.runtime.run_node``, i.e.
+``make_executor``) and QoS (``nodes.common.STREAM_QOS``), and do nothing else:
+
+- ``source``: the acquisition clock. Sample k has the time ``t0 + k / rate``, on the timer's
+  nominal schedule; a timer at the packet period publishes every packet whose last sample's time
+  has come, as ``EmgSamples``
+  (2 channels x N samples) on ``PREFIX/hop0``, stamped with that last sample's time;
+- ``activation``: ``EmgSamples`` -> ``MuscleActivation`` (6 arrays of N) on ``PREFIX/hop1``;
+- ``msk``: ``MuscleActivation`` -> ``AnkleTorque`` on ``PREFIX/hop2``;
+- ``sink``: ``AnkleTorque`` -> ``std_msgs/Float64`` on ``PREFIX/command_latency``: seconds from
+  the command's stamp to its receipt (the driver's ``command_latency`` without the CAN write).
+
+Header and sequence pass unchanged. Every process stops by itself after ``--lifetime`` seconds
+(and on Ctrl-C / SIGTERM).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import sys
+import threading
+
+from rclpy.node import Node
+from std_msgs.msg import Float64
+
+from emg_ankle_control.nodes.common import (STREAM_QOS, nanoseconds_to_stamp,
+                                            stamp_to_nanoseconds)
+from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
+from vsem_driver.runtime import run_node
+
+STAGES = ('source', 'activation', 'msk', 'sink')
+CHANNELS = ['tibialis_anterior', 'gastrocnemius_medialis']
+LATENCY_TOPIC = 'command_latency'
+
+
+def hop_topic(prefix: str, hop: int) -> str:
+    """Topic of the messages leaving hop ``hop`` (0 = the source)."""
+    return f'{prefix}/hop{hop}'
+
+
+class RelayNode(Node):
+    """One stage of the bare chain (module docstring)."""
+
+    def __init__(self, stage: str, rate: float, samples_per_packet: int, prefix: str) -> None:
+        super().__init__(f'bench_relay_{stage}')
+        self.stage = stage
+        self.rate = rate
+        self.n = samples_per_packet
+        index = STAGES.index(stage)
+        if stage == 'source':
+            self.publisher = self.create_publisher(EmgSamples, hop_topic(prefix, 0), STREAM_QOS)
+            self.data = [0.0] * (len(CHANNELS) * self.n)
+            self.sequence = 0
+            self.t0 = None
+            self.timer = self.create_timer(self.n / rate, self.on_tick)
+            return
+        inputs = {'activation': EmgSamples, 'msk': MuscleActivation, 'sink': AnkleTorque}
+        callbacks = {'activation': self.on_emg, 'msk': self.on_activation,
+                     'sink': self.on_command}
+        if stage == 'sink':
+            self.publisher = self.create_publisher(Float64, f'{prefix}/{LATENCY_TOPIC}',
+                                                   STREAM_QOS)
+        else:
+            output = MuscleActivation if stage == 'activation' else AnkleTorque
+            self.publisher = self.create_publisher(output, hop_topic(prefix, index), STREAM_QOS)
+        self.create_subscription(inputs[stage], hop_topic(prefix, index - 1), callbacks[stage],
+                                 STREAM_QOS)
+
+    def on_tick(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if self.t0 is None:
+            # on the timer's nominal schedule (this tick's due time, not its late start), so a
+            # later tick that runs less late than this one still finds its packet due
+            nominal = now + self.timer.time_until_next_call() - round(self.n * 1e9 / self.rate)
+            self.t0 = nominal - round((self.n - 1) * 1e9 / self.rate)
+        # packets whose last sample (index (j + 1) n - 1) has its time at or before now
+        due = math.floor(((now - self.t0) * 1e-9 * self.rate + 1) / self.n + 1e-9)
+        while self.sequence < due:
+            last = (self.sequence + 1) * self.n - 1
+            msg = EmgSamples(sequence=self.sequence, sample_rate=self.rate,
+                             channel_names=CHANNELS, samples_per_channel=self.n,
+                             is_envelope=False, data=self.data)
+            msg.header.stamp = nanoseconds_to_stamp(self.t0 + round(last * 1e9 / self.rate))
+            self.publisher.publish(msg)
+            self.sequence += 1
+
+    def on_emg(self, msg: EmgSamples) -> None:
+        n = msg.samples_per_channel
+        row = list(msg.data[:n])
+        self.publisher.publish(MuscleActivation(
+            header=msg.header, sequence=msg.sequence, sample_rate=msg.sample_rate,
+            samples_per_channel=n, envelope_dorsiflexor=row, envelope_plantarflexor=row,
+            neural_dorsiflexor=row, neural_plantarflexor=row, activation_dorsiflexor=row,
+            activation_plantarflexor=row))
+
+    def on_activation(self, msg: MuscleActivation) -> None:
+        self.publisher.publish(AnkleTorque(header=msg.header, sequence=msg.sequence,
+                                           torque=float(msg.activation_dorsiflexor[-1])))
+
+    def on_command(self, msg: AnkleTorque) -> None:
+        now = self.get_clock().now().nanoseconds
+        self.publisher.publish(Float64(data=(now - stamp_to_nanoseconds(msg.header.stamp)) * 1e-9))
+
+
+def _stop_after(seconds: float) -> None:
+    """Interrupt this process (as Ctrl-C does) after ``seconds``: the chain stops by itself."""
+    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
+    timer.daemon = True
+    timer.start()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m emg_ankle_control.bench.relay',
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument('stage', choices=STAGES)
+    parser.add_argument('--rate', type=float, default=1000.0, help='samples/s (default 1000)')
+    parser.add_argument('--samples-per-packet', type=int, default=1, help='default 1')
+    parser.add_argument('--prefix', default='/bench', help='topic prefix (default /bench)')
+    parser.add_argument('--lifetime', type=float, default=120.0,
+                        help='stop after this many seconds (default 120)')
+    args = parser.parse_args(argv)
+    if not 1 <= args.samples_per_packet <= 1000:
+        parser.error(f'--samples-per-packet = {args.samples_per_packet} is outside [1, 1000]')
+    if not 1.0 <= args.rate <= 20000.0:
+        parser.error(f'--rate = {args.rate:g} Hz is outside [1, 20000] Hz')
+    if not args.lifetime > 0:
+        parser.error(f'--lifetime = {args.lifetime:g} s must be > 0')
+    _stop_after(args.lifetime)
+    return run_node(lambda: RelayNode(args.stage, args.rate, args.samples_per_packet,
+                                      args.prefix), args=['--ros-args'])
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""Smoke test of the benchmark harness: every figure is computed and the JSON has the schema.
+
+Short runs (a small slice of the trials, live runs of a few seconds); no timing assertions.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from emg_ankle_control.bench import figures as bench_figures
+from emg_ankle_control.bench import fit, live, model
+from emg_ankle_control.bench.figures import Figure, Results
+from rosgraph import next_domain_id
+
+FIGURE_KEYS = {'name', 'value', 'unit', 'target', 'met', 'note'}
+
+
+def _not_finite(figures):
+    return {f.name: f.value for f in figures if not math.isfinite(f.value)}
+
+
+def test_figure_meets_its_target_and_the_json_has_the_schema(tmp_path):
+    figures = [Figure('a', 3.0, 'ms', '<= 2'), Figure('b', 1500.0, 'x', '>= 1000'),
+               Figure('c', float('nan'), 'ms', '<= 2'), Figure('d', 1.0, 'ratio')]
+    assert [f.met for f in figures] == [False, True, None, None]
+    results = Results({'quick': True})
+    results.add(figures)
+    results.write(tmp_path / 'results.json')
+    data = json.loads((tmp_path / 'results.json').read_text())
+    assert {'date', 'machine', 'settings', 'figures'} <= set(data)
+    assert data['machine']['nproc'] >= 1 and data['machine']['cpu_model']
+    assert [set(entry) for entry in data['figures']] == [FIGURE_KEYS] * 4
+    assert [entry['met'] for entry in data['figures']] == [False, True, None, None]
+    assert data['figures'][2]['value'] is None
+    table = bench_figures.table(figures)
+    assert table.count('\n') == 5 and '**no**' in table and 'n/a' in table
+
+
+def test_model_figures_are_all_computed():
+    figures, details = model.run(quick=True)
+    assert not _not_finite(figures)
+    names = {f.name for f in figures}
+    assert {'model.batch.real_time_factor', 'model.streaming.per_sample_1',
+            'model.streaming.per_sample_10', 'scaling.batch.per_sample_100x_over_1x'} <= names
+    assert set(details['streaming_stage_us_per_sample_1']) == {
+        'emg_processing', 'activation_dynamics', 'muscle_model'}
+
+
+@pytest.mark.timeout(240)
+def test_fit_figures_are_all_computed_on_a_slice():
+    figures, summary = fit.run(seeds=1, train_fraction=0.03, progress=lambda text: None)
+    values = {f.name: f.value for f in figures}
+    # "to 1 %" is NaN only for a method that never came within 1 % of the best run
+    reached = {name for name in values if name.endswith('_to_1pct') and math.isfinite(values[name])}
+    assert reached, values
+    assert {name for name in _not_finite(figures) if not name.endswith('_to_1pct')} <= {
+        'fit.speedup_to_1pct_time', 'fit.speedup_to_1pct_evaluations'}
+    assert math.isfinite(values['fit.speedup_to_1pct_time']) == (len(reached) == 4)
+    assert min(values['fit.de.final_error_over_best'],
+               values['fit.de_scipy.final_error_over_best']) == 1.0
+    assert values['fit.objective_cost_per_sample'] > 0
+    assert summary['methods']['de']['runs'] == 1
+
+
+@pytest.mark.timeout(300)
+def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
+    graph = live.run_graph(3.0, domain_id=next_domain_id(), log_dir=tmp_path)
+    bare = live.run_bare_chain(3.0, domain_id=next_domain_id())
+    for run in (graph, bare):
+        summary = run.summary()
+        assert run.commands > 0, summary
+        # frames are measured, or the run says why there were none (e.g. a driver fault)
+        assert run.frames > 0 or run.problems, summary
+        assert math.isfinite(summary['latency_ms']['p99']) == (run.latency.size > 0)
+        assert all(math.isfinite(value) and value > 0 for value in run.cpu.values()), run.cpu
+    assert set(live.GRAPH_NODES) | set(live.HARDWARE) == set(graph.cpu)
+    assert len(bare.cpu) == len(live.RELAY_STAGES)
+    assert bare.frames > 0
+    # figure assembly (the same short runs stand in for every configuration)
+    runs = {key: graph if key.startswith('graph') else bare
+            for key in ('graph_1', 'bare_1', 'graph_10', 'bare_10', 'graph_2000', 'graph_4000')}
+    figures = live.figures_from_runs(runs)
+    names = [f.name for f in figures]
+    assert len(names) == len(set(names)) == 2 * 11 + 3
+    assert {f.name for f in figures if f.target} >= {
+        'live.x1.latency_p99', 'live.x1.latency_max', 'live.x1.overhead_p99_graph_over_bare',
+        'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99'}
+    bare_only = [f for f in figures if 'bare_chain' in f.name]
+    assert not _not_finite(bare_only)
