@@ -13,6 +13,7 @@
 #   --params FILE     model parameters (default config/msk_params.yaml), read by activation and MSK
 #   --graph FILE      node settings (default config/graph.yaml)
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
+#                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
 # Works the same on an apt-installed ROS 2 Jazzy with the workspace built by colcon.
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -50,12 +51,28 @@ mkdir -p "$LOG_DIR"
 declare -A PIDS=()
 ORDER=()
 
-# extra_args NODE: the --set values of that node as -p arguments
-extra_args() {
-  local item
-  for item in "${EXTRA[@]+"${EXTRA[@]}"}"; do
-    [ "${item%%:*}" = "$1" ] && printf '%s\n' -p "${item#*:}"
-  done
+# The --set values go into a node-specific parameter file passed last: a plain `-p` override is
+# a wildcard one, and rcl lets a node's own section of config/*.yaml win over it.
+OVERLAY=$LOG_DIR/overrides.yaml
+write_overlay() {
+  python - "$OVERLAY" "${EXTRA[@]}" <<'PY'
+import sys
+import yaml
+path, items = sys.argv[1], sys.argv[2:]
+nodes = {}
+for item in items:
+    node, _, assignment = item.partition(':')
+    name, assigned, value = assignment.partition(':=')
+    if not (node and name and assigned):
+        sys.exit(f'start_graph.sh: --set {item!r} is not NODE:NAME:=VALUE')
+    section = nodes.setdefault(node, {'ros__parameters': {}})['ros__parameters']
+    *groups, leaf = name.split('.')
+    for group in groups:
+        section = section.setdefault(group, {})
+    section[leaf] = yaml.safe_load(value)
+with open(path, 'w') as stream:
+    yaml.safe_dump(nodes, stream)
+PY
 }
 
 # start NAME PACKAGE EXECUTABLE ARGS...: one process, output prefixed with its name
@@ -63,9 +80,7 @@ start() {
   local name=$1 pkg=$2 exe=$3; shift 3
   local path=$ROOT/install/$pkg/lib/$pkg/$exe
   [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
-  local args=()
-  mapfile -t args < <(extra_args "$name")
-  "$path" "$@" ${args[@]+"${args[@]}"} > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  "$path" "$@" > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
   PIDS[$name]=$!
   ORDER+=("$name")
 }
@@ -97,26 +112,33 @@ stop_all() {
 }
 trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
 
-CAN_ARGS=()
 NODES=()
+EXTRA+=("vsem_driver_node:protocol_file:=$PROTOCOL" "activation_node:parameter_file:=$PARAMS")
 if [ $SIM -eq 1 ]; then
   CAN_PORT=${EMG_ANKLE_CAN_PORT:-$(python -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}
+  for node in vsem_sim_node vsem_driver_node; do
+    EXTRA+=("$node:can_interface:=remote" "$node:can_channel:=ws://127.0.0.1:$CAN_PORT"
+            "$node:protocol_file:=$PROTOCOL")
+  done
+fi
+write_overlay || exit 2
+if [ $SIM -eq 1 ]; then
   start can_bus vsem_driver can_loopback_server --host 127.0.0.1 --port "$CAN_PORT"
-  CAN_ARGS=(-p can_interface:=remote -p "can_channel:=ws://127.0.0.1:$CAN_PORT")
   sleep 1
   start vsem_sim_node vsem_driver vsem_sim_node --ros-args --params-file "$SIM_CONFIG" \
-    -p "protocol_file:=$PROTOCOL" "${CAN_ARGS[@]}"
+    --params-file "$OVERLAY"
   NODES+=(vsem_sim_node)
 fi
 start vsem_driver_node vsem_driver vsem_driver_node --ros-args --params-file "$DRIVER" \
-  -p "protocol_file:=$PROTOCOL" ${CAN_ARGS[@]+"${CAN_ARGS[@]}"}
-start msk_node emg_ankle_control msk_node --ros-args --params-file "$PARAMS" --params-file "$GRAPH"
-start activation_node emg_ankle_control activation_node --ros-args --params-file "$PARAMS" \
-  --params-file "$GRAPH" -p "parameter_file:=$PARAMS"
+  --params-file "$OVERLAY"
+for node in msk_node activation_node; do
+  start $node emg_ankle_control $node --ros-args --params-file "$PARAMS" --params-file "$GRAPH" \
+    --params-file "$OVERLAY"
+done
 NODES+=(vsem_driver_node msk_node activation_node)
 if [ $ACQUISITION -eq 1 ]; then
   start emg_acquisition_node emg_ankle_control emg_acquisition_node --ros-args \
-    --params-file "$PARAMS" --params-file "$GRAPH"
+    --params-file "$PARAMS" --params-file "$GRAPH" --params-file "$OVERLAY"
   NODES+=(emg_acquisition_node)
 fi
 

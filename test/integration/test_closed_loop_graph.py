@@ -43,6 +43,8 @@ def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
     vsem.node.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append,
                                   PROBE_QOS)
     _start_controller(ros_graph)
+    assert vsem.spin_until(lambda: len(commands) > 100, 30.0), vsem.evidence(0.0)
+    vsem.clear_startup_faults()   # starting three Python processes can stall the others
     # the closed loop runs: commands from the model, enabled device, frames on the bus
     assert vsem.spin_until(lambda: len(commands) > 300 and vsem.last_state().enabled, 30.0), \
         vsem.evidence(0.0)

@@ -172,11 +172,14 @@ class EmgAcquisitionNode(Node):
                 return
             # the subscribers' side of the discovery may lag ours: give it SETTLE_NS
             settle = SETTLE_NS if wanted > 0 else 0
-            self.t0 = now + settle - round(n * 1e9 / self.clock_rate)
+            # the clock's phase is the timer's nominal tick time (not this tick's late start):
+            # the first packet's last sample is acquired at that tick
+            nominal = now + self.timer.time_until_next_call() - self.timer.timer_period_ns
+            self.t0 = nominal + settle - round((n - 1) * 1e9 / self.clock_rate)
         if now < self.t0:
             return
-        # every packet whose last sample's time has come
-        due = math.floor((now - self.t0) * 1e-9 * self.clock_rate / n + 1e-9)
+        # every packet whose last sample's time has come (packet k ends at sample k n + n - 1)
+        due = math.floor(((now - self.t0) * 1e-9 * self.clock_rate + 1) / n + 1e-9)
         while self.sequence < due:
             idx = self.source.indices(self.samples_sent, n)
             if idx is None:
