@@ -74,10 +74,10 @@ class FrameRecorder:
 class Vsem:
     """The running graph and the test's handles on it."""
 
-    def __init__(self, graph, driver_args=(), sim_args=()):
+    def __init__(self, graph, driver_args=(), sim_args=(), server_lifetime: float = 120.0):
         self.graph = graph
-        graph.start('vsem_driver', 'can_loopback_server', '--port', '0', '--lifetime', '120',
-                    name='server')
+        graph.start('vsem_driver', 'can_loopback_server', '--port', '0', '--lifetime',
+                    f'{server_lifetime:g}', name='server')
         deadline = time.monotonic() + 10
         match = None
         while match is None and time.monotonic() < deadline:

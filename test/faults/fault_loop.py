@@ -36,8 +36,9 @@ STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
 # own delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
 SCHEDULING = 0.05
 TORQUE_QUANTUM = proto.Protocol().scales.torque / 2
-# the user's leg holds the prosthesis near the intact angle (weight-bearing task)
-COUPLING = ('-p', 'human_coupling_stiffness:=300.0', '-p', 'human_coupling_damping:=5.0')
+# the user's leg holds the prosthesis near the intact angle (weight-bearing task), firmly: the
+# intact sit-to-stand angle reaches 0.27 rad, the range of motion ends at 0.35 rad
+COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
 CONTROLLERS = ('emg_acquisition_node', 'activation_node', 'msk_node')
 DEVICE_SIDE = ('server', 'vsem_sim_node', 'vsem_driver_node')
 DRIVER_STATUS = 'vsem_driver_node: prosthesis'

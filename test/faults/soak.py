@@ -50,10 +50,11 @@ LOSS_COUNTERS = (('activation_node', 'lost_packets'), ('msk_node', 'commands_wit
 
 
 class Soak:
-    def __init__(self, graph: RosGraph, seed: int):
+    def __init__(self, graph: RosGraph, seed: int, minutes: float):
         self.graph = graph
         self.random = random.Random(seed)
-        self.vsem = Vsem(graph, sim_args=COUPLING)
+        # the bus server's lifetime bounds the run too (start-up and a margin included)
+        self.vsem = Vsem(graph, sim_args=COUPLING, server_lifetime=60.0 * minutes + 240.0)
         self.vsem.wait_ready()
         self.loop = ClosedLoop(graph, self.vsem)
         self.injected: dict[str, list[float]] = {kind: [] for kind in FAULTS}
@@ -186,7 +187,7 @@ def run(minutes: float, seed: int, log_dir: Path) -> dict:
     report: dict = {'minutes': minutes, 'seed': seed}
     soak = None
     try:
-        soak = Soak(graph, seed)
+        soak = Soak(graph, seed, minutes)
         soak.wait(5.0)            # settle before the memory baseline
         soak.scan()
         rss_start = soak.rss()

@@ -43,10 +43,10 @@ def _assert_safe_within(loop, t_onset: float, fault_bit: int, words: str, case: 
 
 def test_can_silence(shared_loop, repeat):
     loop, vsem = shared_loop, shared_loop.vsem
-    vsem.inject('silence')
+    t_inject = vsem.inject('silence')
     assert vsem.spin_until(lambda: 'silence' in loop.graph.log('vsem_sim_node'), 5.0)
     vsem.spin(0.5)
-    last_device = max(t for t, f in vsem.recorder.decoded(time.monotonic() - 2.0)
+    last_device = max(t for t, f in vsem.recorder.decoded(t_inject - 1.0)
                       if isinstance(f, proto.DEVICE_FRAMES))
     # the driver cannot know before state_timeout has passed without a state frame
     _assert_safe_within(loop, last_device, safety.FAULT_STALE_STATE, 'stale_state',
