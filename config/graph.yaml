@@ -4,7 +4,8 @@ emg_acquisition_node:
   ros__parameters:
     source: synthetic            # synthetic | file | lsl
     channel_names: [tibialis_anterior, gastrocnemius_medialis]
-    samples_per_packet: 1        # samples per channel per message (1 at 1 kHz works)
+    samples_per_packet: 10       # samples per channel per message: 10 = 100 packets/s at 1 kHz
+                                 # (1 works, but needs ~1.3 cores for the graph: README, Decisions)
     loop: true                   # start again at the end of a synthetic / file recording
     rate_factor: 1.0             # file / synthetic replay speed (1 = real time)
     publish_intact: true         # also publish the recording's intact-side angle / torque

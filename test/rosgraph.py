@@ -144,7 +144,7 @@ class RosGraph:
         self.spin_until(lambda: False, seconds, check=check)
 
     def close(self) -> None:
-        for name in list(self.processes):
+        for name in reversed(list(self.processes)):   # the last started (the users) first
             self.stop(name)
         for node in self._nodes:
             node.destroy_node()

@@ -28,6 +28,10 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PROTOCOL = proto.Protocol()
 PROBE_NODE = 'vsem_test_probe'
+# ``vsem_sim_node`` arguments of the closed-loop tests: the user's leg holds the prosthesis near
+# the intact angle (weight-bearing task), firmly: the intact sit-to-stand angle reaches 0.27 rad,
+# the driver's range of motion ends at 0.35 rad
+COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
 
 
 class FrameRecorder:

@@ -183,21 +183,21 @@ def test_task_argument_and_a_bag_without_custom_data(tmp_path):
 
 # -- damaged and incompatible bags --------------------------------------------------------------
 def small_bag(path: Path, stamps_ms=(0, 10, 20, 30), sequences=None, emg_type=bagio.EMG_TYPE,
-              topics=(bagio.TOPIC_EMG, bagio.TOPIC_INTACT_JOINT_STATES)):
+              topics=(bagio.TOPIC_RAW_EMG, bagio.TOPIC_INTACT_JOINT_STATES)):
     sequences = sequences or range(len(stamps_ms))
     with bagio.BagWriter(path) as writer:
-        if bagio.TOPIC_EMG in topics:
-            writer.add_topic(bagio.TOPIC_EMG, emg_type)
+        if bagio.TOPIC_RAW_EMG in topics:
+            writer.add_topic(bagio.TOPIC_RAW_EMG, emg_type)
         if bagio.TOPIC_INTACT_JOINT_STATES in topics:
             writer.add_topic(bagio.TOPIC_INTACT_JOINT_STATES, bagio.JOINT_STATE_TYPE)
         for i, (ms, sequence) in enumerate(zip(stamps_ms, sequences)):
             stamp = bagio.DEFAULT_START_NS + ms * 1_000_000  # header stamp
             log_time = bagio.DEFAULT_START_NS + i * 10_000_000
-            if bagio.TOPIC_EMG in topics:
+            if bagio.TOPIC_RAW_EMG in topics:
                 message = (bagio.emg_message(stamp, sequence, 1000.0, (
                     bagio.DORSIFLEXOR_CHANNEL, bagio.PLANTARFLEXOR_CHANNEL), np.zeros((2, 10)),
                     False) if emg_type == bagio.EMG_TYPE else sample_message(emg_type, 0))
-                writer.write(bagio.TOPIC_EMG, log_time, message)
+                writer.write(bagio.TOPIC_RAW_EMG, log_time, message)
             if bagio.TOPIC_INTACT_JOINT_STATES in topics:
                 writer.write(bagio.TOPIC_INTACT_JOINT_STATES, log_time,
                              bagio.joint_state_message(stamp, 0.1, 0.0, -5.0))
@@ -241,7 +241,7 @@ def test_damaged_bags_are_refused(tmp_path, damage, message):
 @pytest.mark.parametrize('build, message', [
     (lambda p: small_bag(p, emg_type='std_msgs/msg/Float64'),
      '/emg/raw has type std_msgs/msg/Float64, expected emg_ankle_msgs/msg/EmgSamples'),
-    (lambda p: small_bag(p, topics=(bagio.TOPIC_EMG,)), 'required topic /intact/joint_states'),
+    (lambda p: small_bag(p, topics=(bagio.TOPIC_RAW_EMG,)), 'required topic /intact/joint_states'),
     (lambda p: small_bag(p, stamps_ms=()), 'topic /emg/raw has no messages'),
     (lambda p: small_bag(p, stamps_ms=(0, 10, 5, 30)), '/emg/raw header stamps are not '
                                                        'increasing'),

@@ -10,7 +10,7 @@ from emg_ankle_control import bagio
 from emg_ankle_control.synthetic import generate_trial
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
-TOPICS = (bagio.TOPIC_EMG, bagio.TOPIC_INTACT_JOINT_STATES, bagio.TOPIC_INTACT_GRF)
+TOPICS = (bagio.TOPIC_RAW_EMG, bagio.TOPIC_INTACT_JOINT_STATES, bagio.TOPIC_INTACT_GRF)
 
 
 def by_topic(path):
@@ -77,3 +77,49 @@ def test_player_keeps_stamps_with_no_restamp_and_stops_on_sigterm(ros_graph, tmp
     original, replayed = by_topic(source), by_topic(recorded)
     for topic in TOPICS:
         assert [m.data for m in replayed[topic]] == [m.data for m in original[topic]]
+
+
+def test_player_waits_for_every_consumer_it_is_told_of(ros_graph, tmp_path):
+    """With ``--subscribers /emg/raw=2`` a consumer that joins late still gets the first message."""
+    generated = generate_trial('seated', seed=23, repetitions=1)
+    source = tmp_path / 'source'
+    counts = bagio.write_trial_bag(source, generated.to_trial('seated'), kinematics_rate=100.0)
+    emg_only = ('--topics', f'{bagio.TOPIC_RAW_EMG}={bagio.TRIAL_TOPIC_TYPES[bagio.TOPIC_RAW_EMG]}')
+    ros_graph.start('emg_ankle_control', 'bag_record', str(tmp_path / 'early'), *emg_only,
+                    name='early')
+    player = ros_graph.start('emg_ankle_control', 'bag_play', str(source), '--topics',
+                             bagio.TOPIC_RAW_EMG, '--subscribers', f'{bagio.TOPIC_RAW_EMG}=2',
+                             '--wait-for-subscribers', '60')
+    ros_graph.spin_for(3.0, check=('early', 'bag_play'))   # the player holds back meanwhile
+    ros_graph.start('emg_ankle_control', 'bag_record', str(tmp_path / 'late'), *emg_only,
+                    name='late')
+    assert ros_graph.spin_until(lambda: player.poll() is not None, 60.0,
+                                check=('early', 'late')), ros_graph.log('bag_play')
+    assert player.returncode == 0, ros_graph.log('bag_play')
+    assert 'too few subscribers' not in ros_graph.log('bag_play')
+    for name in ('early', 'late'):
+        assert ros_graph.stop(name, signal.SIGINT) == 0
+        recorded = [m.data[12:] for m in bagio.iter_messages(tmp_path / name)]
+        original = [m.data[12:] for m in bagio.iter_messages(source, [bagio.TOPIC_RAW_EMG])]
+        assert len(recorded) == counts[bagio.TOPIC_RAW_EMG] and recorded == original, name
+
+
+@pytest.mark.parametrize('value', ['emg=2', '/emg/raw=0', '/emg/raw', '/intact/grf=x'])
+def test_player_refuses_a_bad_subscriber_count(ros_graph, tmp_path, value):
+    source = tmp_path / 'source'
+    bagio.write_trial_bag(source, generate_trial('seated', seed=24, repetitions=1)
+                          .to_trial('seated'), kinematics_rate=100.0)
+    played = ros_graph.run('emg_ankle_control', 'bag_play', str(source), '--subscribers', value,
+                           timeout=60)
+    assert played.returncode == 2 and '--subscribers' in played.stderr, played.stderr
+    assert 'Traceback' not in played.stderr
+
+
+def test_player_refuses_a_subscriber_count_for_a_topic_it_does_not_play(ros_graph, tmp_path):
+    source = tmp_path / 'source'
+    bagio.write_trial_bag(source, generate_trial('seated', seed=24, repetitions=1)
+                          .to_trial('seated'), kinematics_rate=100.0)
+    played = ros_graph.run('emg_ankle_control', 'bag_play', str(source), '--subscribers',
+                           '/prosthesis/state=1', timeout=60)
+    assert played.returncode == 2, played.stderr
+    assert "--subscribers: /prosthesis/state is not played" in played.stderr

@@ -8,9 +8,9 @@ from __future__ import annotations
 import os
 
 import pytest
-from fault_loop import COUPLING, ClosedLoop
+from fault_loop import ClosedLoop
 from rosgraph import RosGraph, next_domain_id
-from vsem_harness import Vsem
+from vsem_harness import COUPLING, Vsem
 
 
 def pytest_generate_tests(metafunc):

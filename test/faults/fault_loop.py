@@ -1,8 +1,8 @@
 """The closed loop of the fault suite, its evidence, and the record of measured times to safe state.
 
-acquisition (synthetic sit-to-stand, 1 sample per message at 1 kHz) -> activation -> MSK ->
-driver -> simulated VSeM, with the user's leg coupled to the prosthesis (human coupling) so the
-ankle stays inside its range of motion. The harness of ``test/vsem_harness.py`` records every
+acquisition (synthetic sit-to-stand at 1 kHz, the default 10-sample packets) -> activation ->
+MSK -> driver -> simulated VSeM, with the user's leg coupled to the prosthesis (human coupling)
+so the ankle stays inside its range of motion. The harness of ``test/vsem_harness.py`` records every
 CAN frame as a third client; this module adds the controller nodes, ``/diagnostics`` and the
 commands, and the checks every fault case shares.
 
@@ -36,9 +36,6 @@ STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
 # own delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
 SCHEDULING = 0.05
 TORQUE_QUANTUM = proto.Protocol().scales.torque / 2
-# the user's leg holds the prosthesis near the intact angle (weight-bearing task), firmly: the
-# intact sit-to-stand angle reaches 0.27 rad, the range of motion ends at 0.35 rad
-COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
 CONTROLLERS = ('emg_acquisition_node', 'activation_node', 'msk_node')
 DEVICE_SIDE = ('server', 'vsem_sim_node', 'vsem_driver_node')
 DRIVER_STATUS = 'vsem_driver_node: prosthesis'

@@ -1,6 +1,6 @@
 """Soak of the closed loop with random, seeded fault injection (``scripts/soak.sh``).
 
-The loop of the fault suite (acquisition at 1 kHz with 1 sample per message -> activation -> MSK
+The loop of the fault suite (acquisition at 1 kHz in 10-sample packets -> activation -> MSK
 -> driver -> simulated VSeM, human coupling) runs for ``--minutes``; every few seconds (seeded
 random interval) one recoverable fault is injected (sim silence, corrupted frames, a device fault
 bit, a bus-off error frame, an unauthorised publisher, a NaN or an over-limit command), its time
@@ -32,10 +32,10 @@ sys.path[:0] = [str(TEST_DIR), str(TEST_DIR / 'faults')]
 import can  # noqa: E402
 import psutil  # noqa: E402
 from emg_ankle_msgs.msg import AnkleTorque  # noqa: E402
-from fault_loop import (COUPLING, LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM, WATCHDOG,  # noqa: E402
+from fault_loop import (LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM, WATCHDOG,  # noqa: E402
                         ClosedLoop)
 from rosgraph import ProcessDied, RosGraph, next_domain_id  # noqa: E402
-from vsem_harness import PROTOCOL, QOS, Vsem  # noqa: E402
+from vsem_harness import COUPLING, PROTOCOL, QOS, Vsem  # noqa: E402
 
 from vsem_driver import protocol as proto  # noqa: E402
 

@@ -17,9 +17,9 @@ import time
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from emg_ankle_msgs.msg import AnkleTorque
-from fault_loop import (COUPLING, DRIVER_STATUS, SCHEDULING, WATCHDOG, ClosedLoop,
+from fault_loop import (DRIVER_STATUS, SCHEDULING, WATCHDOG, ClosedLoop,
                         controller_args, record_time)
-from vsem_harness import QOS
+from vsem_harness import COUPLING, QOS
 
 from vsem_driver import command_auth
 from vsem_driver import protocol as proto

@@ -20,12 +20,12 @@ from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_msgs.msg import AnkleTorque, MuscleActivation
 from rosgraph import CONFIG, PROBE_QOS
+from vsem_harness import COUPLING
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
     'ros__parameters']
 MAX_TORQUE = DRIVER['safety']['max_torque']
-COUPLING = ('-p', 'human_coupling_stiffness:=300.0', '-p', 'human_coupling_damping:=5.0')
 CONTROLLERS = ('msk_node', 'activation_node', 'emg_acquisition_node')
 
 

@@ -1,14 +1,19 @@
 """The soak (scripts/soak.sh) for one minute: seeded random faults into the 1 kHz closed loop;
-no torque frame over the limit, every fault reaches the safe state, no process dies."""
+no torque frame over the limit, every fault reaches the safe state, no process dies, no EMG
+packet lost."""
 from __future__ import annotations
 
 import json
 import subprocess
 
 import pytest
-from rosgraph import ROOT
+import yaml
+from rosgraph import CONFIG, ROOT
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(480)]
+ACQUISITION = yaml.safe_load((CONFIG / 'graph.yaml').read_text())['emg_acquisition_node'][
+    'ros__parameters']
+COMMAND_RATE = ACQUISITION['sample_rate'] / ACQUISITION['samples_per_packet']   # Hz
 
 
 def test_soak_one_minute(tmp_path):
@@ -24,5 +29,8 @@ def test_soak_one_minute(tmp_path):
     assert sum(report['faults_injected'].values()) >= 5
     assert report['over_limit'] == 0 and report['nonzero_while_safe'] == 0
     assert report['missed'] == []
-    assert report['torque_frames'] > 10_000
+    # the loop ran: one torque frame per command for more than half of the minute (between the
+    # faults, the device is held in its safe state until re-enabled)
+    assert report['torque_frames'] > 0.5 * COMMAND_RATE * 60
+    assert report['lost']['activation_node.lost_packets'] == 0
     assert set(report['memory_mb']) >= {'vsem_driver_node', 'msk_node', 'activation_node'}

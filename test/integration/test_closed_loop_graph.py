@@ -20,14 +20,13 @@ import yaml
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
 from rosgraph import CONFIG, PROBE_QOS, ROOT
+from vsem_harness import COUPLING
 from vsem_driver import protocol as proto
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 PARAMS = str(CONFIG / 'msk_params.yaml')
 WATCHDOG = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
     'vsem_driver_node']['ros__parameters']['safety']['command_timeout']
-# the user's leg holds the prosthesis near the intact angle (weight-bearing task)
-COUPLING = ('-p', 'human_coupling_stiffness:=300.0', '-p', 'human_coupling_damping:=5.0')
 
 
 def _start_controller(graph):
@@ -48,9 +47,12 @@ def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
     # the closed loop runs: commands from the model, enabled device, frames on the bus
     assert vsem.spin_until(lambda: len(commands) > 300 and vsem.last_state().enabled, 30.0), \
         vsem.evidence(0.0)
-    encoder_angles = {state.ankle_angle for _, state in vsem.states}
+    # every angle the model used is one the device sent on the bus (the bus recorder keeps every
+    # frame; the probe's keep-last subscription may drop states on a loaded machine)
+    encoder_angles = {frame.angle for _, frame in vsem.recorder.of(proto.DeviceState)}
     used = [c.ankle_angle for c in commands[-200:]]
-    assert all(angle in encoder_angles for angle in used), 'the model must use encoder angles'
+    assert all(angle in encoder_angles for angle in used), \
+        ('the model must use encoder angles', sorted(set(used) - encoder_angles)[:5])
     assert len(set(used)) > 1, 'the device angle must move and flow back'
     frames_before = len(vsem.torque_frames())
     assert frames_before > 100
@@ -66,7 +68,7 @@ def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
     assert t_safe - last_command_frame <= WATCHDOG + 0.05, \
         f'safe state {1e3 * (t_safe - last_command_frame):.0f} ms after the last command'
     assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits
-                           & ProsthesisState.FAULT_WATCHDOG, 2.0)
+                           & ProsthesisState.FAULT_WATCHDOG, 2.0), vsem.evidence(t_kill)
     assert vsem.last_state().safe_state
     vsem.spin(0.5)   # the others keep running (checked while spinning); only zero torque sent
     assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))

@@ -63,7 +63,8 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
     ros_graph.spin_for(0.5)
     ros_graph.start('emg_ankle_control', 'emg_acquisition_node', *common,
                     '-p', 'source:=file', '-p', f'file_path:={trial_path}', '-p', 'loop:=false',
-                    '-p', 'start_after_subscribers:=2', *extra_acquisition)
+                    '-p', 'start_after_subscribers:=2', '-p', 'samples_per_packet:=1',
+                    *extra_acquisition)
     done = ros_graph.spin_until(lambda: len(received['torque']) >= expected, timeout=60.0,
                                 check=('msk_node', 'activation_node'))
     ros_graph.spin_for(0.5)

@@ -489,6 +489,8 @@ class VsemDriverNode(LifecycleNode):
 
     # -- topics out --------------------------------------------------------------------------
     def _publish_state(self) -> None:
+        if not self.context.ok():   # SIGINT / SIGTERM: the context is gone, _release() follows
+            return
         with self._lock:
             state, loadcell, status = self._state, self._loadcell, self._status
             output, commanded = self._output, self._commanded_torque
@@ -506,14 +508,18 @@ class VsemDriverNode(LifecycleNode):
         msg.device_fault_bits = status.fault_bits
         msg.driver_fault_bits = output.faults
         msg.fault_text = output.text
-        self._state_pub.publish(msg)
         joint = JointState()
         joint.header.stamp = stamp
         joint.name = [JOINT]
         joint.position = [state.angle]
         joint.velocity = [state.velocity]
         joint.effort = [loadcell.torque]
-        self._joint_pub.publish(joint)
+        try:
+            self._state_pub.publish(msg)
+            self._joint_pub.publish(joint)
+        except Exception:   # noqa: BLE001 - rclpy's RCLError when the context went away meanwhile
+            if self.context.ok():
+                raise
 
     def _publish_diagnostics(self) -> None:
         output = self._output

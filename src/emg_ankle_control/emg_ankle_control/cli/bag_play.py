@@ -2,9 +2,10 @@
 
 The CDR bytes of the bag are published as they are (``Publisher.publish(bytes)``), on reliable
 keep-last-100 publishers (docs/architecture.md). Before the first message the player waits, up to
-``--wait-for-subscribers`` s, until every played topic has a subscriber (then 0.5 s more for the
-subscribers' side of the discovery), so a recorder or the graph sees the bag from its first
-message; after the last one it waits (up to 5 s) until every subscriber acknowledged it.
+``--wait-for-subscribers`` s, until every played topic has a subscriber, or as many as
+``--subscribers TOPIC=N`` asks for (the graph and a recorder: ``/emg/raw=2``), then 0.5 s more for
+the subscribers' side of the discovery, so every consumer sees the bag from its first message;
+after the last one it waits (up to 5 s) until every subscriber acknowledged it.
 
 Restamping (default on, ``--no-restamp`` to keep the bag's stamps): ``header.stamp`` of every
 message that starts with a ``std_msgs/Header`` becomes the wall-clock time of its publication
@@ -51,6 +52,7 @@ class Playback:
     clock: bool = False
     restamp: bool = True
     wait_for_subscribers: float = 10.0
+    subscribers: tuple[tuple[str, int], ...] = ()  # (topic, count) beyond the default of 1
 
 
 def load_messages(path: Path, topics: list[str] | None, start_offset: float,
@@ -98,7 +100,8 @@ def play(messages: list[bagio.BagMessage], options: Playback, stop) -> int:
         if options.clock:
             from rosgraph_msgs.msg import Clock
             clock = node.create_publisher(Clock, '/clock', 10)
-        _wait_for_subscribers(publishers, options.wait_for_subscribers, stop)
+        wanted = {topic: 1 for topic in publishers} | dict(options.subscribers)
+        _wait_for_subscribers(publishers, wanted, options.wait_for_subscribers, stop)
         published = 0
         while not stop.is_set():
             published += _play_once(messages, publishers, restampable, clock, options, stop,
@@ -112,17 +115,20 @@ def play(messages: list[bagio.BagMessage], options: Playback, stop) -> int:
         node.destroy_node()
 
 
-def _wait_for_subscribers(publishers: dict, timeout: float, stop) -> None:
+def _wait_for_subscribers(publishers: dict, wanted: dict[str, int], timeout: float, stop) -> None:
     deadline = time.monotonic() + timeout
     while not stop.is_set():
-        waiting = [t for t, p in publishers.items() if p.get_subscription_count() == 0]
+        counts = {topic: publisher.get_subscription_count()
+                  for topic, publisher in publishers.items()}
+        waiting = [f'{topic} ({counts[topic]} of {wanted[topic]})' for topic in publishers
+                   if counts[topic] < wanted[topic]]
         if not waiting:
             stop.wait(DISCOVERY_SETTLE_S if timeout > 0 else 0.0)
             return
         if time.monotonic() >= deadline:
             if timeout > 0:
-                print(f'bag_play: no subscriber on {", ".join(waiting)} after {timeout:g} s, '
-                      'playing anyway', flush=True)
+                print(f'bag_play: too few subscribers on {", ".join(waiting)} after '
+                      f'{timeout:g} s, playing anyway', flush=True)
             return
         stop.wait(0.02)
 
@@ -180,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--wait-for-subscribers', type=float, default=10.0, metavar='S',
                         help='wait up to S s for a subscriber on every played topic '
                              '(default %(default)g; 0: do not wait)')
+    parser.add_argument('--subscribers', nargs='+', default=[], metavar='TOPIC=N',
+                        help='wait for N subscribers on TOPIC instead of 1 (N >= 1)')
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
 
@@ -195,7 +203,19 @@ def _check_options(args) -> Playback:
         raise bagio.BagError(f'--wait-for-subscribers = {args.wait_for_subscribers:g} s is '
                              'outside [0, inf) s')
     return Playback(args.rate, args.loop, args.start_offset, args.clock, args.restamp,
-                    args.wait_for_subscribers)
+                    args.wait_for_subscribers, _subscriber_counts(args.subscribers))
+
+
+def _subscriber_counts(items: list[str]) -> tuple[tuple[str, int], ...]:
+    """``TOPIC=N`` items of ``--subscribers`` as (topic, N); ``BagError`` names a bad one."""
+    counts = []
+    for item in items:
+        topic, _, count = item.rpartition('=')
+        if not topic.startswith('/') or not count.isdigit() or int(count) < 1:
+            raise bagio.BagError(f'--subscribers {item!r}: expected TOPIC=N with an absolute '
+                                 'topic name and N >= 1 (e.g. /emg/raw=2)')
+        counts.append((topic, int(count)))
+    return tuple(counts)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -205,6 +225,11 @@ def main(argv: list[str] | None = None) -> int:
         messages = load_messages(args.bag, args.topics, options.start_offset, args.duration)
         for msgtype in {m.msgtype for m in messages}:
             message_class(msgtype)
+        played = {m.topic for m in messages}
+        unknown = {topic for topic, _ in options.subscribers} - played
+        if unknown:
+            raise bagio.BagError(f'--subscribers: {", ".join(sorted(unknown))} is not played '
+                                 f'(played: {", ".join(sorted(played))})')
     except bagio.BagError as error:
         if args.debug:
             raise

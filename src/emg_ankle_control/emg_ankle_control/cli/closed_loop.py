@@ -39,6 +39,7 @@ from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
+from emg_ankle_control.topics import TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG
 
 ROOT = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[4]))
 DEFAULT_PARAMS = ROOT / 'config' / 'fitted_subject06.yaml'
@@ -193,6 +194,14 @@ def graph_settings(task: str) -> list[str]:
     return settings
 
 
+def player_subscribers(task: str, played_topics) -> list[str]:
+    """``bag_play --subscribers`` of the task: every consumer of a played topic, so none misses
+    the bag's first messages (the recorder alone may match the player before the graph does)."""
+    consumers = {TOPIC_RAW_EMG: 2,   # activation_node and the recorder
+                 TOPIC_INTACT_JOINT_STATES: 2 if task in OPEN_LOOP_TASKS else 1}  # (+ msk_node)
+    return [f'{topic}={count}' for topic, count in consumers.items() if topic in played_topics]
+
+
 def enable_prosthesis() -> str:
     """Call the driver's ``~/set_enabled(true)`` (the operator's "go"): clears faults latched
     while the graph started (a stall of the loaded machine) and arms the driver. Returns the
@@ -287,7 +296,8 @@ def run_trial(bag: Path, task: str, label: str, params_yaml: Path, args, env: di
         length = (args.duration or bagio.bag_info(bag).duration_ns / bagio.NS) / args.rate
         print(f'closed_loop: {label}: playing {bag} ({length:.1f} s)', flush=True)
         player_argv = [_tool('bag_play'), str(bag), '--rate', repr(args.rate),
-                       '--wait-for-subscribers', '30']
+                       '--wait-for-subscribers', '30', '--subscribers',
+                       *player_subscribers(task, played)]
         if args.duration is not None:
             player_argv += ['--duration', repr(args.duration)]
         player = Child.start('bag_play', player_argv, logs / 'bag_play.log', env)

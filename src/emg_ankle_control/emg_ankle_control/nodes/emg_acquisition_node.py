@@ -1,6 +1,7 @@
 """``emg_acquisition_node``: publishes the tibialis anterior and gastrocnemius EMG on ``/emg/raw``.
 
-Packets of ``samples_per_packet`` samples per channel (1 at 1 kHz works), stamped with the
+Packets of ``samples_per_packet`` samples per channel (default 10, a packet every 10 ms at 1 kHz;
+1 works too, at a CPU cost the README's benchmarks give), stamped with the
 acquisition time of their first sample and a sequence counter. Sources (parameter ``source``):
 
 - ``synthetic``: the project's virtual subject (``emg_ankle_control.synthetic``), seeded, looped;
@@ -38,7 +39,7 @@ from vsem_driver.runtime import NodeConfigurationError, run_node
 NODE_DEFAULTS = {
     'source': 'synthetic',
     'channel_names': [DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL],
-    'samples_per_packet': 1,
+    'samples_per_packet': 10,
     'loop': True,
     'rate_factor': 1.0,
     'publish_intact': True,
