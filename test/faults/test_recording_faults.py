@@ -3,14 +3,15 @@
 
 - A damaged bag (cut short, emptied, its metadata.yaml lost) is refused before anything is
   published: exit 2, one ``error:`` line naming the bag and the damage, no traceback.
-- Bytes overwritten inside an uncompressed MCAP chunk are not detected (strict xfail): the MCAP
-  chunk CRCs are not checked, so altered message bytes would be played.
+- Bytes overwritten inside a chunk (zstd without a frame checksum does not notice) are refused
+  the same way: the project's bags carry the MCAP chunk CRCs, which the reader checks.
 - A full disk while recording (``RLIMIT_FSIZE`` on the recorder: writes fail with EFBIG, as with
-  ENOSPC): the recorder must stop with one ``error:`` line, and the bag must be readable with
-  every message it reported as written (strict xfail until bag_record handles write errors).
+  ENOSPC): the recorder stops with one ``error:`` line naming the failure and the messages lost
+  after its last checkpoint, and the bag is readable with exactly the messages it reported.
 """
 from __future__ import annotations
 
+import os
 import re
 import resource
 import shutil
@@ -26,7 +27,7 @@ from emg_ankle_control import bagio
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 BAG = ROOT / 'bags' / 'seated'
-FILE_SIZE_LIMIT = 300_000   # bytes, RLIMIT_FSIZE of the recorder ("the disk is full")
+FILE_SIZE_LIMIT = 600_000   # bytes, RLIMIT_FSIZE of the recorder ("the disk is full")
 
 
 def _damage(bag, kind: str) -> None:
@@ -54,6 +55,7 @@ def _play(ros_graph, bag) -> subprocess.CompletedProcess:
     ('truncated', 'it may be truncated or damaged'),
     ('empty', 'seems to be empty'),
     ('no_metadata', 'metadata.yaml is missing'),
+    ('overwritten', 'Chunk checksum mismatch'),
 ])
 def test_damaged_bag_is_refused_by_bag_play(ros_graph, tmp_path, kind, words):
     bag = tmp_path / 'bag'
@@ -67,24 +69,15 @@ def test_damaged_bag_is_refused_by_bag_play(ros_graph, tmp_path, kind, words):
     assert 'bag_play:' not in done.stdout      # nothing was played
 
 
-@pytest.mark.xfail(strict=True, reason='bagio does not check MCAP chunk CRCs (bags area): an '
-                                       'overwritten chunk is played; see docs/faults.md')
-def test_overwritten_chunk_is_refused_by_bag_play(ros_graph, tmp_path):
-    bag = tmp_path / 'bag'
-    shutil.copytree(BAG, bag)
-    _damage(bag, 'overwritten')
-    done = _play(ros_graph, bag)
-    assert done.returncode == 2 and done.stderr.startswith('error:'), done.stdout[-500:]
-
-
 def _limit_file_size() -> None:
-    """In the recorder's process: writes beyond the limit fail with EFBIG (no SIGXFSZ kill)."""
+    """In the recorder's process: writes beyond the limit fail with EFBIG (no SIGXFSZ kill).
+
+    The limit also keeps Fast DDS from making its shared-memory segments (it says so and falls
+    back to UDP on loopback)."""
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE_LIMIT, FILE_SIZE_LIMIT))
 
 
-@pytest.mark.xfail(strict=True, reason='bag_record does not handle write errors yet (bags area): '
-                                       'it ends with a traceback and an unreadable bag')
 def test_full_disk_while_recording(ros_graph, tmp_path):
     bag = tmp_path / 'recording'
     log = tmp_path / 'bag_record.log'
@@ -97,10 +90,14 @@ def test_full_disk_while_recording(ros_graph, tmp_path):
         node = ros_graph.node('disk_filler')
         publisher = node.create_publisher(String, '/fill', 1000)
         deadline = time.monotonic() + 25
-        payload = 'x' * 1000   # about 300 messages fill the "disk"
+        # incompressible text (zstd halves hex): ~750 bytes on disk per message, a few seconds
+        # of messages fill the "disk"; the recorder stops by itself
+        payloads = [os.urandom(750).hex() for _ in range(4096)]
+        published = 0
         while recorder.poll() is None and time.monotonic() < deadline:
-            if publisher.get_subscription_count():
-                publisher.publish(String(data=payload))
+            for _ in range(5 if publisher.get_subscription_count() else 0):
+                publisher.publish(String(data=payloads[published % len(payloads)]))
+                published += 1
             ros_graph.spin_for(0.002)
         status = recorder.wait(timeout=10)
     finally:
@@ -112,6 +109,13 @@ def test_full_disk_while_recording(ros_graph, tmp_path):
     errors = [line for line in output.splitlines() if line.startswith('error:')]
     assert len(errors) == 1 and 'File too large' in errors[0], output[-2000:]
     reported = re.search(r'bag_record: /fill: (\d+) messages', output)
-    assert reported, output[-2000:]
+    lost = re.search(r'; (\d+) received after it were lost', errors[0])
+    assert reported and lost, output[-2000:]
+    saved = int(reported.group(1))
+    assert 0 < saved and saved + int(lost.group(1)) <= published
+    # the bag reads, with exactly the reported messages, in publication order, unchanged
     messages = list(bagio.iter_messages(bag))
-    assert len(messages) == int(reported.group(1)) > 0
+    assert len(messages) == saved
+    assert bagio.bag_info(bag).topics['/fill'] == ('std_msgs/msg/String', saved)
+    texts = [bagio.typestore().deserialize_cdr(m.data, m.msgtype).data for m in messages]
+    assert texts == [payloads[i % len(payloads)] for i in range(saved)]

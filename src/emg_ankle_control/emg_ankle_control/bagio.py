@@ -26,19 +26,19 @@ import numpy as np
 import yaml
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from emg_ankle_control.mcap_storage import DurableWriter
 from emg_ankle_control.topics import (ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
                                       TOPIC_INTACT_GRF, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG)
 from emg_ankle_control.trial import Trial
 
-TOPIC_EMG = TOPIC_RAW_EMG
 EMG_TYPE = 'emg_ankle_msgs/msg/EmgSamples'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
-TRIAL_TOPIC_TYPES = {TOPIC_EMG: EMG_TYPE, TOPIC_INTACT_JOINT_STATES: JOINT_STATE_TYPE,
+TRIAL_TOPIC_TYPES = {TOPIC_RAW_EMG: EMG_TYPE, TOPIC_INTACT_JOINT_STATES: JOINT_STATE_TYPE,
                      TOPIC_INTACT_GRF: WRENCH_TYPE}
 
 # custom_data keys of metadata.yaml (all values are strings)
@@ -166,14 +166,26 @@ def wrench_message(stamp: int, vertical_force: float):
 
 
 # -- writing ---------------------------------------------------------------------------------------
+class BagWriteError(BagError):
+    """Writing the bag failed (a full disk, an I/O error): ``saved`` messages per topic are safe."""
+
+    def __init__(self, message: str, saved: dict[str, int]):
+        super().__init__(message)
+        self.saved = saved
+
+
 class BagWriter:
-    """A rosbag2 (MCAP, zstd chunks, metadata version 9) bag being written; a context manager.
+    """A rosbag2 (MCAP, zstd chunks with CRCs, metadata version 9) bag being written; a context
+    manager.
 
     ``custom_data`` goes to ``metadata.yaml``; ``offered_qos`` is recorded for every topic.
     Refuses an existing ``path``. If the ``with`` block fails, the half-written bag is removed
     (``discard_on_error``, for generated bags) or finished as far as it got (for recordings).
     Messages should come in time order (as a recorder receives them); ``write`` serialises a
-    rosbags message, ``write_raw`` takes CDR bytes.
+    rosbags message, ``write_raw`` takes CDR bytes. ``checkpoint`` puts everything written so far
+    on disk; when a write fails (``BagWriteError``, e.g. the disk is full), closing the writer
+    finishes the bag with the messages of the last checkpoint, which ``saved_counts`` gives
+    (``emg_ankle_control.mcap_storage``).
     """
 
     def __init__(self, path: str | Path, custom_data: dict[str, str] | None = None,
@@ -182,8 +194,7 @@ class BagWriter:
         self.discard_on_error = discard_on_error
         if self.path.exists():
             raise BagError(f'{self.path}: exists already, not overwriting')
-        self._writer = Writer(self.path, version=ROSBAG2_VERSION,
-                              storage_plugin=StoragePlugin.MCAP)
+        self._writer = DurableWriter(self.path, version=ROSBAG2_VERSION)
         self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, str(value))
@@ -204,10 +215,38 @@ class BagWriter:
             shutil.rmtree(self.path, ignore_errors=True)
 
     def close(self) -> None:
-        """Write the MCAP summary and ``metadata.yaml`` (idempotent)."""
+        """Write the MCAP summary and ``metadata.yaml`` (idempotent); after a failed write, of the
+        messages saved at the last checkpoint. ``BagWriteError`` if that fails too."""
         if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+            writer, self._writer = self._writer, None
+            try:
+                writer.close()
+            except OSError as error:
+                raise BagWriteError(f'{self.path}: cannot finish the bag ({_describe(error)}); '
+                                    'its messages may be unreadable', {}) from None
+            self.counts = self._by_topic(writer.durable_counts)
+
+    def checkpoint(self) -> None:
+        """Put every message written so far on disk (``BagWriteError`` if that fails)."""
+        try:
+            self._writer.checkpoint()
+        except OSError as error:
+            raise self._write_error(error) from None
+
+    @property
+    def saved_counts(self) -> dict[str, int]:
+        """Messages per topic on disk: at the last checkpoint, or all of them once closed."""
+        if self._writer is None:
+            return dict(self.counts)
+        return self._by_topic(self._writer.durable_counts)
+
+    def _by_topic(self, by_connection: dict[int, int]) -> dict[str, int]:
+        return {topic: by_connection.get(connection.id, 0)
+                for topic, connection in self._connections.items()}
+
+    def _write_error(self, error: OSError) -> BagWriteError:
+        return BagWriteError(f'{self.path}: writing failed ({_describe(error)})',
+                             self.saved_counts)
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: Qos | None = None) -> None:
         """Declare ``topic`` of ``msgtype`` (a type of ``typestore()``)."""
@@ -222,7 +261,10 @@ class BagWriter:
 
     def write_raw(self, topic: str, timestamp: int, data: bytes | memoryview) -> None:
         """Write CDR bytes on a declared ``topic`` with log time ``timestamp`` (ns)."""
-        self._writer.write(self._connections[topic], int(timestamp), data)
+        try:
+            self._writer.write(self._connections[topic], int(timestamp), data)
+        except OSError as error:
+            raise self._write_error(error) from None
         self.counts[topic] += 1
 
     def write(self, topic: str, timestamp: int, message) -> None:
@@ -261,7 +303,7 @@ def write_trial_bag(path: str | Path, trial: Trial, *, ankle_velocity: np.ndarra
     def emg_stream():
         for sequence, first in enumerate(range(0, len(stamps), samples_per_packet)):
             block = emg[:, first:first + samples_per_packet]
-            yield stamps[first], 0, TOPIC_EMG, emg_message(
+            yield stamps[first], 0, TOPIC_RAW_EMG, emg_message(
                 stamps[first], sequence, rate, channels, block, trial.is_envelope, frame_id)
 
     def joint_stream():
@@ -281,7 +323,7 @@ def write_trial_bag(path: str | Path, trial: Trial, *, ankle_velocity: np.ndarra
         metadata[KEY_TASK] = trial.task
     metadata.update(custom_data or {})
     with BagWriter(path, metadata) as writer:
-        writer.add_topic(TOPIC_EMG, EMG_TYPE)
+        writer.add_topic(TOPIC_RAW_EMG, EMG_TYPE)
         writer.add_topic(TOPIC_INTACT_JOINT_STATES, JOINT_STATE_TYPE)
         if trial.grf_vertical is not None:
             writer.add_topic(TOPIC_INTACT_GRF, WRENCH_TYPE)
@@ -425,7 +467,7 @@ def _read_emg(path: Path, messages: list) -> tuple[np.ndarray, np.ndarray, float
     names = list(first.channel_names)
     for channel in (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL):
         if channel not in names:
-            raise BagError(f'{path}: {TOPIC_EMG} channel {channel!r} is missing; channels: '
+            raise BagError(f'{path}: {TOPIC_RAW_EMG} channel {channel!r} is missing; channels: '
                            f'{", ".join(names)}')
     rows = [names.index(DORSIFLEXOR_CHANNEL), names.index(PLANTARFLEXOR_CHANNEL)]
     blocks, stamps = [], []
@@ -433,20 +475,22 @@ def _read_emg(path: Path, messages: list) -> tuple[np.ndarray, np.ndarray, float
         k = message.samples_per_channel
         if (message.sample_rate != rate or message.is_envelope != is_envelope
                 or list(message.channel_names) != names):
-            raise BagError(f'{path}: {TOPIC_EMG} message {i} changes sample_rate, is_envelope or '
-                           f'channel_names ({message.sample_rate:g} Hz, {message.is_envelope})')
+            raise BagError(f'{path}: {TOPIC_RAW_EMG} message {i} changes sample_rate, '
+                           f'is_envelope or channel_names ({message.sample_rate:g} Hz, '
+                           f'{message.is_envelope})')
         if k < 1 or len(message.data) != k * len(names):
-            raise BagError(f'{path}: {TOPIC_EMG} message {i} has {len(message.data)} samples, '
+            raise BagError(f'{path}: {TOPIC_RAW_EMG} message {i} has {len(message.data)} samples, '
                            f'expected samples_per_channel * channels = {k} * {len(names)}')
         if i and message.sequence != messages[i - 1].sequence + 1:
-            raise BagError(f'{path}: {TOPIC_EMG} sequence jumps from {messages[i - 1].sequence} '
-                           f'to {message.sequence} at message {i}: packets were lost')
+            raise BagError(f'{path}: {TOPIC_RAW_EMG} sequence jumps from '
+                           f'{messages[i - 1].sequence} to {message.sequence} at message {i}: '
+                           'packets were lost')
         blocks.append(np.asarray(message.data).reshape(len(names), k)[rows])
         stamps.append(stamp_ns(message.header))
     if not 0 < rate < 1e6:
-        raise BagError(f'{path}: {TOPIC_EMG} sample_rate = {rate:g} Hz is outside (0, 1e6) Hz')
+        raise BagError(f'{path}: {TOPIC_RAW_EMG} sample_rate = {rate:g} Hz is outside (0, 1e6) Hz')
     stamps = np.asarray(stamps, dtype=np.int64)
-    _increasing(path, TOPIC_EMG, stamps)
+    _increasing(path, TOPIC_RAW_EMG, stamps)
     return np.hstack(blocks), stamps, float(rate), bool(is_envelope), int(stamps[0])
 
 
@@ -479,21 +523,22 @@ def read_trial(path: str | Path, task: str | None = None) -> Trial:
     """
     path = Path(path)
     info = bag_info(path)
-    _check_topic(path, info, TOPIC_EMG, required=True)
+    _check_topic(path, info, TOPIC_RAW_EMG, required=True)
     _check_topic(path, info, TOPIC_INTACT_JOINT_STATES, required=True)
     with_grf = _check_topic(path, info, TOPIC_INTACT_GRF, required=False)
-    by_topic: dict[str, list] = {TOPIC_EMG: [], TOPIC_INTACT_JOINT_STATES: [], TOPIC_INTACT_GRF: []}
+    by_topic: dict[str, list] = {TOPIC_RAW_EMG: [], TOPIC_INTACT_JOINT_STATES: [],
+                                 TOPIC_INTACT_GRF: []}
     for message in iter_messages(path, by_topic):
         try:
             by_topic[message.topic].append(message.deserialize())
         except Exception as error:  # rosbags raises several kinds for bad CDR
             raise BagError(f'{path}: a {message.topic} message cannot be deserialised '
                            f'({_describe(error)})') from None
-    for topic in (TOPIC_EMG, TOPIC_INTACT_JOINT_STATES):
+    for topic in (TOPIC_RAW_EMG, TOPIC_INTACT_JOINT_STATES):
         if not by_topic[topic]:
             raise BagError(f'{path}: topic {topic} has no messages')
 
-    emg, _, rate, is_envelope, start = _read_emg(path, by_topic[TOPIC_EMG])
+    emg, _, rate, is_envelope, start = _read_emg(path, by_topic[TOPIC_RAW_EMG])
     emg_time = np.arange(emg.shape[1]) / rate  # s after `start`
 
     joints = by_topic[TOPIC_INTACT_JOINT_STATES]
@@ -527,7 +572,7 @@ def read_trial(path: str | Path, task: str | None = None) -> Trial:
         raise BagError(f'{path}: the streams {", ".join(t for t in by_topic if by_topic[t])} '
                        'have no common time span')
     time = emg_time[keep]
-    for name, values in ((f'{TOPIC_EMG} data', emg[:, keep]),
+    for name, values in ((f'{TOPIC_RAW_EMG} data', emg[:, keep]),
                          (f'{TOPIC_INTACT_JOINT_STATES} position', angle),
                          (f'{TOPIC_INTACT_JOINT_STATES} effort', torque),
                          (f'{TOPIC_INTACT_GRF} force.z', grf_force if grf else None)):

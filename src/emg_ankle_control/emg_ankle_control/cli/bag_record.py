@@ -7,6 +7,12 @@ re-checked every 0.2 s, so topics that appear later are recorded too) unless the
 as ``TOPIC=TYPE``. The bag is finished (MCAP summary and ``metadata.yaml``) on SIGINT / SIGTERM or
 after ``--duration`` s, then the message count of every topic is printed. An existing OUTPUT is
 refused.
+
+Nothing it reports is lost: every second the messages received so far are put on disk (the
+pending MCAP chunk is closed, flushed and fsync'ed). If a write fails (the disk is full, an I/O
+error), recording stops, the bag is finished with the messages of the last such checkpoint (it
+stays readable), their counts are printed, then one ``error:`` line says what failed and how many
+messages received after the checkpoint were lost; exit status 2.
 """
 from __future__ import annotations
 
@@ -24,6 +30,7 @@ from emg_ankle_control.cli.bag_runtime import RECORD_QOS, message_class, rosbags
 from vsem_driver.runtime import make_executor
 
 DISCOVERY_PERIOD_S = 0.2
+CHECKPOINT_PERIOD_S = 1.0     # at most this much of the recording is at risk of a write error
 SPIN_TIMEOUT_S = 0.05
 
 
@@ -38,8 +45,18 @@ class Recorder:
         self.record_all = record_all
         self.subscriptions = {}
         self.skipped: set[str] = set()
+        self.failure: bagio.BagWriteError | None = None
+        self.received = 0
         self.subscribe_known()
         node.create_timer(DISCOVERY_PERIOD_S, self.subscribe_known)
+        node.create_timer(CHECKPOINT_PERIOD_S, self.checkpoint)
+
+    def checkpoint(self) -> None:
+        if self.failure is None:
+            try:
+                self.writer.checkpoint()
+            except bagio.BagWriteError as error:
+                self.failure = error
 
     def subscribe_known(self) -> None:
         """Subscribe to every wanted topic whose type is known (given, or seen on the graph)."""
@@ -66,7 +83,12 @@ class Recorder:
             return
 
         def write(data: bytes, topic: str = topic) -> None:
-            self.writer.write_raw(topic, time.time_ns(), data)
+            self.received += 1
+            if self.failure is None:
+                try:
+                    self.writer.write_raw(topic, time.time_ns(), data)
+                except bagio.BagWriteError as error:
+                    self.failure = error
 
         self.subscriptions[topic] = self.node.create_subscription(cls, topic, write, RECORD_QOS,
                                                                   raw=True)
@@ -87,24 +109,38 @@ def parse_topics(specs: list[str]) -> dict[str, str | None]:
 
 
 def record(output: Path, topics: dict[str, str | None], record_all: bool,
-           duration: float | None, custom_data: dict[str, str], stop) -> dict[str, int]:
-    """Record until ``stop`` is set or ``duration`` s passed; returns the counts per topic."""
-    with bagio.BagWriter(output, custom_data, discard_on_error=False) as writer:
+           duration: float | None, custom_data: dict[str, str], stop
+           ) -> tuple[dict[str, int], str | None]:
+    """Record until ``stop`` is set, ``duration`` s passed or a write failed; returns the saved
+    message counts per topic and, if writing failed, what failed and what was lost."""
+    writer = bagio.BagWriter(output, custom_data, discard_on_error=False)
+    failure = None
+    with writer:
         node = rclpy.create_node('bag_record')
         executor = make_executor(context=node.context)
         try:
             recorder = Recorder(node, writer, topics, record_all)
             executor.add_node(node)
             deadline = None if duration is None else time.monotonic() + duration
-            while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            while (not stop.is_set() and recorder.failure is None
+                   and (deadline is None or time.monotonic() < deadline)):
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             for subscription in recorder.subscriptions.values():
                 node.destroy_subscription(subscription)
         finally:
             executor.shutdown()
             node.destroy_node()
-        return {topic: writer.counts.get(topic, 0) for topic in
-                dict.fromkeys([*topics, *writer.counts])}
+        if recorder.failure is not None:
+            failure = recorder.failure
+    saved = writer.saved_counts
+    counts = {topic: saved.get(topic, 0) for topic in dict.fromkeys([*topics, *saved])}
+    if failure is None:
+        return counts, None
+    lost = recorder.received - sum(saved.values())
+    return counts, (f'{failure}; recording stopped, the bag was finished with the '
+                    f'{sum(saved.values())} messages of the last checkpoint (at most '
+                    f'{CHECKPOINT_PERIOD_S:g} s before the failure); {lost} received after it '
+                    'were lost')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -136,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         stop = stop_event()
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         try:
-            counts = record(args.output, topics, args.all, args.duration, custom, stop)
+            counts, failure = record(args.output, topics, args.all, args.duration, custom, stop)
         finally:
             rclpy.try_shutdown()
     except bagio.BagError as error:
@@ -146,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for topic, count in counts.items():
         print(f'bag_record: {topic}: {count} messages', flush=True)
+    if failure is not None:
+        print(f'error: {failure}', file=sys.stderr, flush=True)
+        return 2
     print(f'bag_record: wrote {args.output}', flush=True)
     return 0
 
