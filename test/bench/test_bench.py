@@ -89,3 +89,16 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
         'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99'}
     bare_only = [f for f in figures if 'bare_chain' in f.name]
     assert not _not_finite(bare_only)
+
+
+def test_transport_stall_benchmark_measures_both_transports(monkeypatch):
+    """The publish()-stall benchmark (docs/benchmarks.md) runs real publisher and subscriber
+    processes for both transports and reports a duration for every run."""
+    from emg_ankle_control.bench import transport
+    monkeypatch.setenv('EMG_ANKLE_BENCH_DOMAIN', str(next_domain_id()))
+    lines = []
+    results = transport.run(['DEFAULT', 'UDPv4'], runs=1, seconds=3.0, progress=lines.append)
+    assert set(results) == {'DEFAULT', 'UDPv4'} and len(lines) == 2
+    for (run,) in results.values():
+        assert run['publishes'] > 500 and run['subscriber_stops'] >= 1
+        assert 0 < run['p999_ms'] <= run['max_ms']
