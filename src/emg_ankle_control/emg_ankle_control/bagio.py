@@ -167,11 +167,8 @@ def wrench_message(stamp: int, vertical_force: float):
 
 # -- writing ---------------------------------------------------------------------------------------
 class BagWriteError(BagError):
-    """Writing the bag failed (a full disk, an I/O error): ``saved`` messages per topic are safe."""
-
-    def __init__(self, message: str, saved: dict[str, int]):
-        super().__init__(message)
-        self.saved = saved
+    """Writing the bag failed (a full disk, an I/O error); ``BagWriter.saved_counts`` says what is
+    safe."""
 
 
 class BagWriter:
@@ -223,7 +220,7 @@ class BagWriter:
                 writer.close()
             except OSError as error:
                 raise BagWriteError(f'{self.path}: cannot finish the bag ({_describe(error)}); '
-                                    'its messages may be unreadable', {}) from None
+                                    'its messages may be unreadable') from None
             self.counts = self._by_topic(writer.durable_counts)
 
     def checkpoint(self) -> None:
@@ -245,8 +242,7 @@ class BagWriter:
                 for topic, connection in self._connections.items()}
 
     def _write_error(self, error: OSError) -> BagWriteError:
-        return BagWriteError(f'{self.path}: writing failed ({_describe(error)})',
-                             self.saved_counts)
+        return BagWriteError(f'{self.path}: writing failed ({_describe(error)})')
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: Qos | None = None) -> None:
         """Declare ``topic`` of ``msgtype`` (a type of ``typestore()``)."""

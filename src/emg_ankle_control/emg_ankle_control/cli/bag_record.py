@@ -114,7 +114,6 @@ def record(output: Path, topics: dict[str, str | None], record_all: bool,
     """Record until ``stop`` is set, ``duration`` s passed or a write failed; returns the saved
     message counts per topic and, if writing failed, what failed and what was lost."""
     writer = bagio.BagWriter(output, custom_data, discard_on_error=False)
-    failure = None
     with writer:
         node = rclpy.create_node('bag_record')
         executor = make_executor(context=node.context)
@@ -130,8 +129,7 @@ def record(output: Path, topics: dict[str, str | None], record_all: bool,
         finally:
             executor.shutdown()
             node.destroy_node()
-        if recorder.failure is not None:
-            failure = recorder.failure
+    failure = recorder.failure
     saved = writer.saved_counts
     counts = {topic: saved.get(topic, 0) for topic in dict.fromkeys([*topics, *saved])}
     if failure is None:
