@@ -10,6 +10,7 @@ emg_acquisition_node:
     rate_factor: 1.0             # file / synthetic replay speed (1 = real time)
     publish_intact: true         # also publish the recording's intact-side angle / torque
     start_after_subscribers: 0   # synthetic / file: start once /emg/raw has this many subscribers
+    start_after_intact_subscribers: 0  # ... and /intact/joint_states this many (0 .. 100)
     synthetic_task: standing_on_toes   # sit_to_stand | standing_on_toes | squatting | seated
     synthetic_seed: 1
     sample_rate: 1000.0          # Hz, synthetic source only (100 .. 4000)

@@ -55,7 +55,8 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
                     '-p', 'max_angle_age:=1.0')
     ros_graph.start('emg_ankle_control', 'activation_node', *common)
     # every link of the chain is discovered before the recording starts (then, reliable QoS
-    # delivers every message); the acquisition also waits for its two subscribers
+    # delivers every message); the acquisition also waits for its own subscribers: the probe
+    # and activation_node on /emg/raw, msk_node on /intact/joint_states
     assert ros_graph.spin_until(lambda: probe.count_subscribers('/emg/activation') >= 2
                                 and probe.count_publishers('/ankle/torque_command') >= 1
                                 and probe.count_subscribers('/intact/joint_states') >= 1,
@@ -63,7 +64,8 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
     ros_graph.spin_for(0.5)
     ros_graph.start('emg_ankle_control', 'emg_acquisition_node', *common,
                     '-p', 'source:=file', '-p', f'file_path:={trial_path}', '-p', 'loop:=false',
-                    '-p', 'start_after_subscribers:=2', '-p', 'samples_per_packet:=1',
+                    '-p', 'start_after_subscribers:=2', '-p', 'start_after_intact_subscribers:=1',
+                    '-p', 'samples_per_packet:=1',
                     *extra_acquisition)
     done = ros_graph.spin_until(lambda: len(received['torque']) >= expected, timeout=60.0,
                                 check=('msk_node', 'activation_node'))

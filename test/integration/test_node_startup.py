@@ -18,6 +18,8 @@ PARAMS = str(CONFIG / 'msk_params.yaml')
     ('activation_node', 'plantarflexor.shape_factor:=0.5', ['plantarflexor.shape_factor', '0.5']),
     ('activation_node', 'input:=video', ['input', 'video']),
     ('emg_acquisition_node', 'samples_per_packet:=0', ['samples_per_packet', '0']),
+    ('emg_acquisition_node', 'start_after_intact_subscribers:=-1',
+     ['start_after_intact_subscribers', '-1', '[0, 100]']),
     ('emg_acquisition_node', 'source:=tape', ['source', 'tape', 'synthetic']),
     ('msk_node', 'dorsiflexor.max_isometric_forse:=1000.0', ['unknown', 'max_isometric_forse']),
 ])

@@ -14,7 +14,10 @@ For ``synthetic`` and ``file`` the node is the acquisition clock: sample k is st
 are caught up, nothing is skipped). These sources also publish the trial's intact-side ankle angle
 and torque on ``/intact/joint_states`` (one message per packet, the packet's last sample, sent
 before the packet), so the open-loop task and replay tests have their reference angle. The clock
-starts at the first timer tick, or once ``/emg/raw`` has ``start_after_subscribers`` subscribers.
+starts at the first timer tick, or once ``/emg/raw`` has ``start_after_subscribers`` subscribers
+and ``/intact/joint_states`` has ``start_after_intact_subscribers`` (a reference-angle consumer
+such as ``msk_node`` with ``angle_source: intact`` would otherwise miss the first angles while its
+discovery of this node is still under way).
 ``msg.sample_rate`` is always the recording's rate; with ``rate_factor`` != 1 the stamps follow
 the wall clock.
 """
@@ -45,6 +48,8 @@ NODE_DEFAULTS = {
     'publish_intact': True,
     # synthetic / file: start the clock only once /emg/raw has this many subscribers (0: at once)
     'start_after_subscribers': 0,
+    # ... and /intact/joint_states this many (0: do not wait for it)
+    'start_after_intact_subscribers': 0,
     # synthetic
     'synthetic_task': 'standing_on_toes',
     'synthetic_seed': 1,
@@ -133,6 +138,9 @@ class EmgAcquisitionNode(Node):
         if len(s['channel_names']) != 2:
             raise NodeConfigurationError(
                 f'channel_names = {s["channel_names"]} must name 2 channels (TA, GAS)')
+        for name in ('start_after_subscribers', 'start_after_intact_subscribers'):
+            if not 0 <= s[name] <= 100:
+                raise NodeConfigurationError(f'{name} = {s[name]} is outside [0, 100]')
         if s['source'] == 'synthetic' and not 100.0 <= s['sample_rate'] <= MAX_SAMPLE_RATE:
             raise NodeConfigurationError(
                 f'sample_rate = {s["sample_rate"]} Hz is outside [100, {MAX_SAMPLE_RATE}] Hz')
@@ -169,10 +177,12 @@ class EmgAcquisitionNode(Node):
         now = self.get_clock().now().nanoseconds
         if self.t0 is None:
             wanted = self.settings['start_after_subscribers']
-            if self.publisher.get_subscription_count() < wanted:
+            wanted_intact = self.settings['start_after_intact_subscribers']
+            if (self.publisher.get_subscription_count() < wanted
+                    or self.intact_publisher.get_subscription_count() < wanted_intact):
                 return
             # the subscribers' side of the discovery may lag ours: give it SETTLE_NS
-            settle = SETTLE_NS if wanted > 0 else 0
+            settle = SETTLE_NS if wanted + wanted_intact > 0 else 0
             # the clock's phase is the timer's nominal tick time (not this tick's late start):
             # the first packet's last sample is acquired at that tick
             nominal = now + self.timer.time_until_next_call() - self.timer.timer_period_ns
