@@ -14,7 +14,7 @@ vsem_sim_node:
     human_coupling_stiffness: 0.0           # K_h, N*m/rad, [0, 2000]
     human_coupling_damping: 0.0             # B_h, N*m*s/rad, [0, 200]
     human_load_scale: 0.0                   # s, [0, 2]; 1 = the intact torque loads the prosthesis
-    inject_fault: ''                        # silence | corrupt | fault_bits:<n> | clear (run-time)
+    inject_fault: ''                        # silence | corrupt | fault_bits:<n> | motor_off | clear (run-time)
     model:                                  # assumed generic powered ankle (docs/simulator.md)
       joint_inertia: 0.012                  # kg*m^2, foot + ankle output
       joint_damping: 0.5                    # N*m*s/rad

@@ -9,6 +9,7 @@ receives frames in bursts; the server's stamp does not depend on that.
 """
 from __future__ import annotations
 
+import math
 import re
 import threading
 import time
@@ -61,6 +62,13 @@ class FrameRecorder:
             except proto.ProtocolError as error:
                 out.append((t, error))
         return out
+
+    def latest(self) -> float:
+        """Bus time of the newest frame received (-inf: none yet). The reader thread can lag
+        the bus on a loaded machine: wait for this to pass a time before judging frames up to
+        it."""
+        with self._lock:
+            return self.frames[-1][0] if self.frames else -math.inf
 
     def discard(self, before: float) -> None:
         """Forget the frames older than ``before`` (a long run keeps its memory bounded)."""
@@ -217,6 +225,27 @@ class Vsem:
         t = time.monotonic()
         self.fault_pub.publish(String(data=text))
         return t
+
+    def silence(self, timeout: float = 10.0) -> float:
+        """Inject ``silence``; returns the bus time of the last device frame (the fault's onset).
+
+        Judged only once the simulator has logged the injection and the recorder holds a frame
+        (the driver's frames go on) 0.3 s after that: every device frame is then in, even when
+        the recorder's reader lags the bus on a loaded machine.
+        """
+        marker = "fault injection: 'silence'"
+        before = self.graph.log('vsem_sim_node').count(marker)
+        t_inject = self.inject('silence')
+        assert self.spin_until(
+            lambda: self.graph.log('vsem_sim_node').count(marker) > before, timeout), \
+            self.evidence(t_inject)
+        t_seen = time.monotonic()
+        assert self.spin_until(lambda: self.recorder.latest() >= t_seen + 0.3, timeout), \
+            self.evidence(t_inject)
+        device = [t for t, f in self.recorder.decoded(t_inject - timeout)
+                  if isinstance(f, proto.DEVICE_FRAMES)]
+        assert device, self.evidence(t_inject - timeout)
+        return device[-1]
 
     def set_enabled(self, enable: bool, timeout: float = 5.0):
         future = self.set_enabled_client.call_async(SetEnabled.Request(enable=enable))

@@ -187,10 +187,7 @@ def test_range_of_motion_violation_by_external_torque(vsem):
 
 def test_simulator_silence(vsem):
     enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
-    vsem.inject('silence')
-    vsem.spin(0.5)
-    device = [t for t, f in vsem.recorder.decoded() if isinstance(f, proto.DEVICE_FRAMES)]
-    t_fault = device[-1] + LIMITS.state_timeout
+    t_fault = vsem.silence() + LIMITS.state_timeout
     assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_STALE_STATE)
     response = vsem.set_enabled(True)
     assert not response.success and 'lost' in response.message
@@ -223,6 +220,21 @@ def test_device_fault_bits(vsem):
     vsem.inject('clear')
     vsem.spin(0.2)
     assert vsem.set_enabled(True).success
+
+
+def test_device_switches_its_motor_off(vsem):
+    """The device reports its motor off while the driver drives it (no fault bit): the driver
+    must not go on believing its torque frames move the ankle."""
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    t_inject = vsem.inject('motor_off')
+    assert vsem.spin_until(lambda: any(
+        not f.enabled for _, f in vsem.recorder.of(proto.DeviceStatus, t_inject)), 5)
+    t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
+    assert_safe_state_within_watchdog(vsem, t_off, safety.FAULT_MOTOR_OFF)
+    assert 'motor off' in vsem.last_state().fault_text
+    assert vsem.set_enabled(True).success        # nothing persists: the operator re-enables
+    vsem.spin(0.3)
+    assert vsem.last_state().enabled and not vsem.last_state().driver_fault_bits
 
 
 def test_bus_server_killed(vsem):

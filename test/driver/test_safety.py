@@ -213,6 +213,46 @@ def test_device_fault_bits():
     assert supervisor.request_enable(0.004)[0]
 
 
+def _drive(supervisor: SafetySupervisor, start: float, end: float, motor_on: bool):
+    """Commands and device frames every 10 ms in [start, end); the status says ``motor_on``."""
+    output = None
+    for k in range(round((end - start) / 0.01)):
+        t = start + 0.01 * k
+        supervisor.on_device_heartbeat(t)
+        supervisor.on_device_state(t, 0.0, 0.0)
+        supervisor.on_command(t, 5.0)
+        output = supervisor.on_device_status(t, motor_on, 0)
+    return output
+
+
+def test_motor_reported_off_while_active_latches_after_the_enable_grace():
+    supervisor = enabled_supervisor()
+    grace = LIMITS.motor_enable_timeout
+    # ARMED: the motor is off until the first command, as the device says
+    assert not supervisor.on_device_status(0.0, False, 0).faults
+    # ACTIVE from the first command; frames the device sent before it read the enable frame
+    # say "off": no fault within the grace
+    assert _drive(supervisor, 0.0, grace, motor_on=False).enable
+    output = _drive(supervisor, grace, grace + 0.02, motor_on=False)
+    assert_safe(output, safety.FAULT_MOTOR_OFF)
+    assert 'no device fault bit' in output.text and 'motor_enable_timeout' in output.text
+    # nothing persists: the operator can enable again, and the grace starts anew
+    t = grace + 0.03
+    assert supervisor.request_enable(t)[0]
+    assert _drive(supervisor, t, t + 0.5 * grace, motor_on=False).enable
+    assert _drive(supervisor, t + 0.5 * grace, t + 2 * grace, motor_on=True).enable
+    # later the device switches its motor off (a host-heartbeat timeout at the device)
+    feed_device(supervisor, t + 2 * grace)
+    output = supervisor.on_device_status(t + 2 * grace, False, 0, host_timeout=True)
+    assert_safe(output, safety.FAULT_MOTOR_OFF)
+    assert 'host heartbeat timeout' in output.text
+
+
+def test_motor_reported_on_while_active_is_no_fault():
+    supervisor = enabled_supervisor()
+    assert _drive(supervisor, 0.0, 1.0, motor_on=True).enable
+
+
 def test_can_error_recovers_only_on_request():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
@@ -301,8 +341,8 @@ def test_invariants_under_random_events(sequence):
         elif kind == 'heartbeat':
             output = supervisor.on_device_heartbeat(t)
             last_heartbeat = t
-        elif kind == 'status':
-            output = supervisor.on_device_status(t, True, 0)
+        elif kind == 'status':   # the device's motor on, or off (value < 0)
+            output = supervisor.on_device_status(t, value >= 0 or not math.isfinite(value), 0)
         elif kind == 'can':
             output = supervisor.on_can_error(t, 'error frame')
         elif kind == 'intruder':

@@ -12,6 +12,8 @@ from fault_loop import ClosedLoop
 from rosgraph import RosGraph, next_domain_id
 from vsem_harness import COUPLING, Vsem
 
+SHARED_LOOP_LIFETIME = 1800.0   # s
+
 
 def pytest_generate_tests(metafunc):
     if 'repeat' in metafunc.fixturenames:
@@ -31,7 +33,9 @@ def shared_loop(tmp_path_factory):
     graph = RosGraph(domain_id=next_domain_id(), log_dir=tmp_path_factory.mktemp('logs'))
     vsem = None
     try:
-        vsem = Vsem(graph, sim_args=COUPLING)
+        # the bus server stops by itself after its lifetime: here a bound on the whole module
+        # (its cases, repeats and reruns), not on one case (pytest's timeout bounds each case)
+        vsem = Vsem(graph, sim_args=COUPLING, server_lifetime=SHARED_LOOP_LIFETIME)
         vsem.wait_ready()
         yield ClosedLoop(graph, vsem)
     finally:

@@ -92,7 +92,7 @@ class ClosedLoop:
         """Until the loop runs; a fault a start-up stall latched is cleared as an operator would."""
         vsem = self.vsem
         assert vsem.spin_until(lambda: len(vsem.torque_frames()) > 200, timeout), \
-            vsem.evidence(0.0)
+            self.evidence(0.0)
         self.recover()
 
     def expect_alive(self, *dead: str) -> None:
@@ -126,8 +126,20 @@ class ClosedLoop:
         """Time of the safe state (zero torque frame, then disable frame) after ``t_onset``."""
         vsem = self.vsem
         assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_onset) is not None,
-                               timeout), vsem.evidence(t_onset)
+                               timeout), self.evidence(t_onset)
         return vsem.first_safe_state_after(t_onset)
+
+    def evidence(self, since: float) -> str:
+        """The harness's evidence (frames, logs) and the last ``/diagnostics`` status of every
+        node with its counters: a controller node that goes quiet says why there."""
+        last = {}
+        for _, array in self.diagnostics:
+            for status in array.status:
+                last[status.name] = status
+        lines = [f'{name}: level {ord(s.level) if isinstance(s.level, bytes) else s.level} '
+                 f'{s.message!r} {{{", ".join(f"{kv.key}: {kv.value}" for kv in s.values)}}}'
+                 for name, s in sorted(last.items())]
+        return self.vsem.evidence(since) + '\n--- last /diagnostics\n' + '\n'.join(lines)
 
     def host_stalls(self, start: float, end: float) -> str:
         """The longest gaps between host frames in [start, end] (a stalled driver process)."""
@@ -166,4 +178,4 @@ class ClosedLoop:
             if vsem.last_state().driver_fault_bits:
                 vsem.set_enabled(True)
             return False
-        assert vsem.spin_until(enabled_again, timeout), vsem.evidence(start)
+        assert vsem.spin_until(enabled_again, timeout), self.evidence(start)

@@ -102,10 +102,7 @@ class Soak:
         t_start = time.monotonic()
         bound = WATCHDOG + SCHEDULING
         if kind == 'silence':
-            vsem.inject('silence')
-            vsem.spin(0.4)
-            onset = max(t for t, f in vsem.recorder.decoded(t_start - 1.0)
-                        if isinstance(f, proto.DEVICE_FRAMES))
+            onset = vsem.silence()
             bound = LIMITS.state_timeout + TICK + SCHEDULING
         elif kind == 'corrupt':
             vsem.inject('corrupt')

@@ -27,6 +27,14 @@ FLOOD_TORQUE = 77.0     # N*m, a value the model never commands: its frames woul
 FLOOD_RATE = 5000.0     # Hz, five times the command rate of msk_node
 
 
+@pytest.fixture(autouse=True)
+def running(shared_loop):
+    """Every case starts from a running loop, whatever the case before left (a failed case
+    leaves its fault injected: the next one must not fail for it)."""
+    shared_loop.vsem.inject('clear')
+    shared_loop.recover()
+
+
 def _assert_safe_within(loop, t_onset: float, fault_bit: int, words: str, case: str,
                         bound: float = WATCHDOG + SCHEDULING) -> float:
     t_safe = loop.safe_state_after(t_onset)
@@ -43,11 +51,7 @@ def _assert_safe_within(loop, t_onset: float, fault_bit: int, words: str, case: 
 
 def test_can_silence(shared_loop, repeat):
     loop, vsem = shared_loop, shared_loop.vsem
-    t_inject = vsem.inject('silence')
-    assert vsem.spin_until(lambda: 'silence' in loop.graph.log('vsem_sim_node'), 5.0)
-    vsem.spin(0.5)
-    last_device = max(t for t, f in vsem.recorder.decoded(t_inject - 1.0)
-                      if isinstance(f, proto.DEVICE_FRAMES))
+    last_device = vsem.silence()
     # the driver cannot know before state_timeout has passed without a state frame
     _assert_safe_within(loop, last_device, safety.FAULT_STALE_STATE, 'stale_state',
                         'CAN silence (from the last device frame)',
@@ -81,6 +85,20 @@ def test_device_fault_bit(shared_loop, repeat):
     response = vsem.set_enabled(True)
     assert not response.success and 'overcurrent' in response.message
     vsem.inject('clear')
+    loop.recover()
+
+
+def test_device_switches_its_motor_off(shared_loop, repeat):
+    """The device's motor goes off with no fault bit (a device-side reset, or its host-heartbeat
+    timeout after a stall of the driver): FAULT_MOTOR_OFF, not a loop that silently drives
+    nothing."""
+    loop, vsem = shared_loop, shared_loop.vsem
+    t_inject = vsem.inject('motor_off')
+    assert vsem.spin_until(lambda: any(not f.enabled for _, f in
+                                       vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
+    t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
+    _assert_safe_within(loop, t_off, safety.FAULT_MOTOR_OFF, 'motor off',
+                        'device motor switched off (from its status frame)')
     loop.recover()
 
 

@@ -11,6 +11,7 @@ uint32 FAULT_DEVICE = 16         # device reported fault bits
 uint32 FAULT_CAN = 32            # CAN error, bus-off or malformed frames
 uint32 FAULT_STALE_STATE = 64    # device state too old to be trusted
 uint32 FAULT_UNAUTHORISED = 128  # torque command from a publisher that is not allowed
+uint32 FAULT_MOTOR_OFF = 256     # device reports its motor off while the driver commands torque
 
 # Encoder ankle angle, rad, clinical convention: 0 = foot perpendicular to shank, + dorsiflexion.
 float64 ankle_angle

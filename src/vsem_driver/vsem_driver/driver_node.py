@@ -65,6 +65,7 @@ _SAFETY_DESCRIPTIONS = {
     'max_ankle_angle': 'range of motion, upper limit, rad (clinical, + dorsiflexion)',
     'device_heartbeat_timeout': 'longest time without a device heartbeat frame, s',
     'state_timeout': 'longest time without a device state frame, s',
+    'motor_enable_timeout': 'longest time the device may report its motor off once enabled, s',
 }
 
 PARAMETERS = {
@@ -388,8 +389,7 @@ class VsemDriverNode(LifecycleNode):
             self._check_command_publishers(now)
             if now >= self._next_heartbeat:
                 self._next_heartbeat = max(self._next_heartbeat + self._heartbeat_period, now)
-                self._send(now, proto.HostHeartbeat(self._heartbeat_counter))
-                self._heartbeat_counter = proto.next_counter(self._heartbeat_counter)
+                self._send_heartbeat(now)
                 if not self._output.enable:
                     self._send_safe_state(now)   # repeated while in the safe state
         if now >= self._next_diagnostics:
@@ -428,7 +428,7 @@ class VsemDriverNode(LifecycleNode):
                 self._status = frame
                 output = supervisor.on_device_status(
                     now, frame.enabled, frame.fault_bits,
-                    self._protocol.describe_device_faults(frame.fault_bits))
+                    self._protocol.describe_device_faults(frame.fault_bits), frame.host_timeout)
             else:
                 output = supervisor.on_device_heartbeat(now)
             self._apply(now, output)
@@ -454,6 +454,10 @@ class VsemDriverNode(LifecycleNode):
             return False
         return True
 
+    def _send_heartbeat(self, now: float) -> None:
+        self._send(now, proto.HostHeartbeat(self._heartbeat_counter))
+        self._heartbeat_counter = proto.next_counter(self._heartbeat_counter)
+
     def _send_torque(self, now: float, torque: float) -> bool:
         sent = self._send(now, proto.TorqueCommand(torque, self._torque_counter))
         self._torque_counter = proto.next_counter(self._torque_counter)
@@ -470,6 +474,9 @@ class VsemDriverNode(LifecycleNode):
         """Make the device do what ``output`` says: enable / safe-state frames, torque frame."""
         if output.enable:
             if not self._enable_sent:
+                # a heartbeat first: after a stall of this process the device's host-heartbeat
+                # timeout may have run out, and the device would refuse the enable
+                self._send_heartbeat(now)
                 self._enable_sent = self._send(now, proto.EnableCommand(True))
             if torque_frame:
                 self._send_torque(now, output.torque_to_send)

@@ -9,7 +9,7 @@ reference the device must hold, whether its motor must be enabled, the latched f
 Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants below equal
 them): torque saturation to ``+-max_torque``; torque rate limit; command watchdog; NaN / inf /
 out-of-range commands rejected; ankle range of motion; device heartbeat and state timeouts;
-device fault bits; CAN errors; unauthorised command publishers and unauthenticated commands
+device fault bits; the device's motor found off while the driver drives it; CAN errors; unauthorised command publishers and unauthenticated commands
 (judged by :mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe
 state: zero torque, motor disabled. Faults stay latched until
 :meth:`~SafetySupervisor.request_enable`, which clears them only when no cause persists, and
@@ -34,11 +34,12 @@ FAULT_DEVICE = 16
 FAULT_CAN = 32
 FAULT_STALE_STATE = 64
 FAULT_UNAUTHORISED = 128
+FAULT_MOTOR_OFF = 256
 
 FAULT_NAMES = {FAULT_WATCHDOG: 'watchdog', FAULT_INVALID_COMMAND: 'invalid_command',
                FAULT_RANGE_OF_MOTION: 'range_of_motion', FAULT_HEARTBEAT: 'heartbeat',
                FAULT_DEVICE: 'device', FAULT_CAN: 'can', FAULT_STALE_STATE: 'stale_state',
-               FAULT_UNAUTHORISED: 'unauthorised'}
+               FAULT_UNAUTHORISED: 'unauthorised', FAULT_MOTOR_OFF: 'motor_off'}
 
 
 def describe_faults(faults: int) -> str:
@@ -60,6 +61,7 @@ _RANGES = {
     'max_ankle_angle': ('rad', 0.0, math.pi / 2, False),
     'device_heartbeat_timeout': ('s', 0.0, 5.0, False),
     'state_timeout': ('s', 0.0, 5.0, False),
+    'motor_enable_timeout': ('s', 0.0, 5.0, False),
 }
 
 
@@ -85,6 +87,10 @@ class SafetyLimits:
         Longest time without a device heartbeat frame, s.
     state_timeout : float
         Longest time without a device state frame (encoder), s.
+    motor_enable_timeout : float
+        Longest time after the motor was enabled (mode ``ACTIVE``) during which a status frame
+        may still report it off (frames already on their way), s; later such a frame means the
+        device switched its motor off (its host-heartbeat timeout) or never enabled it.
     """
 
     max_torque: float = 120.0
@@ -95,6 +101,7 @@ class SafetyLimits:
     max_ankle_angle: float = 0.35
     device_heartbeat_timeout: float = 0.2
     state_timeout: float = 0.1
+    motor_enable_timeout: float = 0.1
 
     def __post_init__(self):
         for item in fields(self):
@@ -174,6 +181,7 @@ class SafetySupervisor:
         self._sent_torque = 0.0
         self._sent_t = t
         self._command_t: float | None = None
+        self._active_t: float | None = None
         self._heartbeat_t: float | None = None
         self._state_t: float | None = None
         self._angle: float | None = None
@@ -240,6 +248,7 @@ class SafetySupervisor:
         self._check_timeouts(t)
         if self.mode is Mode.ARMED and self._faults == 0:
             self.mode = Mode.ACTIVE
+            self._active_t = t
             self._sent_torque = 0.0
             self._sent_t = t
         if self.mode is Mode.ACTIVE and self._faults == 0:
@@ -264,14 +273,27 @@ class SafetySupervisor:
         return self.tick(t)
 
     def on_device_status(self, t: float, enabled: bool, fault_bits: int,
-                         description: str = '') -> TorqueOutput:
-        """A status frame: device motor enabled, device fault bits (``description``: names)."""
-        del enabled  # reported on ProsthesisState; a disabled device is safe already
+                         description: str = '', host_timeout: bool = False) -> TorqueOutput:
+        """A status frame: device motor enabled, device fault bits (``description``: names),
+        the device's host-heartbeat timeout.
+
+        The motor reported off while ``ACTIVE`` (later than ``motor_enable_timeout`` after the
+        enable) latches ``FAULT_MOTOR_OFF``: the device switched it off by itself (or never
+        enabled it), so the commands would move nothing while the driver believes they do.
+        """
         self._device_fault_bits = fault_bits
         self._device_fault_text = description or f'0x{fault_bits:04X}'
         if fault_bits:
             self._latch(FAULT_DEVICE, f'device reports faults 0x{fault_bits:04X} '
                                       f'({self._device_fault_text})')
+        elif (not enabled and self.mode is Mode.ACTIVE
+              and t - self._active_t > self.limits.motor_enable_timeout):
+            why = ('it reports a host heartbeat timeout' if host_timeout else
+                   'no device fault bit is set')
+            self._latch(FAULT_MOTOR_OFF,
+                        f'the device reports its motor off {1e3 * (t - self._active_t):.0f} ms '
+                        f'after the driver enabled it ({why}; motor_enable_timeout = '
+                        f'{1e3 * self.limits.motor_enable_timeout:g} ms)')
         return self.tick(t)
 
     def on_device_heartbeat(self, t: float) -> TorqueOutput:

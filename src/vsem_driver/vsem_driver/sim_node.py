@@ -17,7 +17,8 @@ heartbeat frames at their rates. Device behaviour (docs/simulator.md):
 ROS inputs: ``/prosthesis/external_torque`` (std_msgs/Float64, N*m, + dorsiflexion),
 ``/intact/joint_states`` (joint ``ankle``; the human coupling, parameters ``human_*``), and
 fault injection by the parameter ``inject_fault`` or the topic ``/vsem_sim/inject_fault``
-(std_msgs/String): ``silence``, ``corrupt``, ``fault_bits:<n>``, ``clear``.
+(std_msgs/String): ``silence``, ``corrupt``, ``fault_bits:<n>``, ``motor_off`` (the motor switches
+off once, no fault bit: a device-side reset), ``clear``.
 """
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ PARAMETERS = {
     'human_coupling_damping': (0.0, 'B_h of the human coupling, N*m*s/rad (run-time settable)'),
     'human_load_scale': (0.0, 's of the human coupling: 1 = the intact torque loads the '
                               'prosthesis (run-time settable)'),
-    'inject_fault': ('', 'fault injection: silence | corrupt | fault_bits:<n> | clear '
+    'inject_fault': ('', 'fault injection: silence | corrupt | fault_bits:<n> | motor_off | clear '
                          '(run-time settable)'),
     **dataclass_table(SimParameters, 'model', _MODEL_DESCRIPTIONS),
 }
@@ -101,12 +102,13 @@ def parse_fault(text: str) -> tuple[str, int | None]:
     """Parse a fault injection: ``(mode, fault_bits)``; mode ``''`` leaves the mode as it is.
 
     ``silence`` / ``corrupt`` -> (mode, None); ``fault_bits:<n>`` -> ('', n);
+    ``motor_off`` -> ('motor_off', None) (an event, not a mode);
     ``clear`` -> ('normal', 0); ``''`` -> ('', None) (nothing to do).
     """
     text = text.strip()
     if not text:
         return '', None
-    if text in ('silence', 'corrupt'):
+    if text in ('silence', 'corrupt', 'motor_off'):
         return text, None
     if text == 'clear':
         return 'normal', 0
@@ -120,7 +122,7 @@ def parse_fault(text: str) -> tuple[str, int | None]:
                              f'[1, 65535]')
         return '', bits
     raise ValueError(f'inject_fault = {text!r} is not one of: silence, corrupt, '
-                     f'fault_bits:<n>, clear')
+                     f'fault_bits:<n>, motor_off, clear')
 
 
 class VsemSimNode(Node):
@@ -144,8 +146,9 @@ class VsemSimNode(Node):
             raise NodeConfigurationError(str(error)) from None
         self._host_timeout_s = params['host_heartbeat_timeout']
         self._lock = threading.Lock()
-        self._mode = mode or 'normal'
+        self._mode = 'normal' if mode in ('', 'motor_off') else mode
         self._injected_bits = bits or 0
+        self._switch_off = threading.Event()   # inject_fault motor_off, for the device thread
         self._external_torque = 0.0
         self._intact: IntactJoint | None = None
         # device state, owned by the device thread
@@ -206,7 +209,9 @@ class VsemSimNode(Node):
     def _inject(self, text: str) -> None:
         mode, bits = parse_fault(text)
         with self._lock:
-            if mode:
+            if mode == 'motor_off':
+                self._switch_off.set()
+            elif mode:
                 self._mode = mode
             if bits is not None:
                 self._injected_bits = bits
@@ -327,7 +332,8 @@ class VsemSimNode(Node):
                 external, coupling, intact = self._external_torque, self._coupling, self._intact
                 mode, injected = self._mode, self._injected_bits
             fault_bits = injected | self._latched_bits
-            if fault_bits or not self._host_alive(now):
+            if fault_bits or not self._host_alive(now) or self._switch_off.is_set():
+                self._switch_off.clear()
                 self._enabled = False
             if now - model_t > MAX_CATCH_UP_S:
                 model_t = now - MAX_CATCH_UP_S

@@ -197,7 +197,10 @@ def server_main(argv: list[str] | None = None) -> int:
     print(f'listening on ws://{host}:{port}/', flush=True)
     timer = None
     if args.lifetime is not None:
-        timer = threading.Timer(args.lifetime, server.shutdown)
+        def end_of_lifetime():
+            print(f'lifetime of {args.lifetime:g} s reached: stopping', flush=True)
+            server.shutdown()
+        timer = threading.Timer(args.lifetime, end_of_lifetime)
         timer.daemon = True
         timer.start()
     try:
