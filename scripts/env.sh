@@ -1,6 +1,6 @@
 # Source this file (bash):  source scripts/env.sh
 # It activates the project's venv (when scripts/setup.sh made one), the workspace overlay, puts
-# the project's tools on PATH, and sets loopback-only ROS 2 discovery.
+# the project's tools on PATH, and sets loopback-only ROS 2 discovery over Fast DDS's UDP transport.
 #
 # Discovery: ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST, so no DDS traffic leaves this
 # machine. To split the graph across hosts (EMG computer, prosthesis computer), export the plain
@@ -35,6 +35,10 @@ done
 
 export EMG_ANKLE_ROOT="$_emg_ankle_root"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# Fast DDS over UDP only, unless the user chose (DEFAULT = shared memory + UDP): its shared-memory
+# transport can hold a publish(), and with it the driver's whole process, for 0.2-0.3 s when
+# processes start and stop (docs/benchmarks.md, "publish() can stall").
+export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
 # Lab Streaming Layer (EMG systems): discovery on this machine only, unless the user set one.
 export LSLAPICFG=${LSLAPICFG:-$_emg_ankle_root/config/lsl_api.cfg}
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}

@@ -20,6 +20,9 @@ sys.path.insert(0, str(TEST_DIR))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.setdefault('PYTHONUNBUFFERED', '1')
+# Fast DDS over UDP (loopback) unless the shell chose, as scripts/env.sh: its shared-memory
+# transport holds a publish() 0.2-0.3 s in ~1 of 10 graph start-ups (docs/benchmarks.md)
+os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 from rosgraph import RosGraph, next_domain_id  # noqa: E402
 from vsem_harness import Vsem  # noqa: E402

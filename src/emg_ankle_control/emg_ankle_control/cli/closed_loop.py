@@ -136,10 +136,15 @@ def _wait_for(child: Child, condition, timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
+# The DDS settings of scripts/env.sh, as defaults under the caller's own (docs/networking.md):
+# loopback-only discovery; Fast DDS over UDP only (its shared-memory transport can hold a
+# publish() for 0.2-0.3 s when processes start and stop: docs/benchmarks.md)
+DDS_DEFAULTS = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
+
+
 def child_environment() -> dict:
-    """The caller's environment; loopback-only discovery unless the caller set a range."""
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    """The caller's environment, with :data:`DDS_DEFAULTS` where the caller set nothing."""
+    env = {**DDS_DEFAULTS, **os.environ}
     env['PYTHONUNBUFFERED'] = '1'
     env['EMG_ANKLE_ROOT'] = str(ROOT)
     return env
@@ -478,7 +483,8 @@ def run(args) -> int:
               f'{mvc[1] * 1e3:.4f} mV from `{args.mvc_bag}` (`{params_yaml}`)',
               f'Playback rate {args.rate:g}, duration {args.duration or "whole bag"}; '
               f'ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "0")}, '
-              f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}',
+              f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}, '
+              f'FASTDDS_BUILTIN_TRANSPORTS={env["FASTDDS_BUILTIN_TRANSPORTS"]}',
               f'Weight-bearing tasks: closed loop, human coupling {coupling}'
               + (f'; extra settings: {" ".join(args.settings)}' if args.settings else ''),
               'Synthetic trials (virtual subject, docs/synthetic_subject.md) on a simulated '
@@ -494,7 +500,8 @@ def run(args) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; ``error: ...`` on stderr and exit 2 for bad input or a failed run."""
     args = build_parser().parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')  # this process too
+    for name, value in DDS_DEFAULTS.items():   # this process too
+        os.environ.setdefault(name, value)
     # SIGINT and SIGTERM raise KeyboardInterrupt, also when the caller ignored SIGINT (a
     # background job of a script): the children then inherit the default, so start_graph.sh's
     # trap works.
