@@ -4,7 +4,8 @@ Graph run: ``scripts/start_graph.sh --sim`` on a ROS domain of its own (loopback
 synthetic EMG acquisition -> activation -> MSK -> driver -> simulated VSeM over the loopback CAN
 bus, with ``--set`` for the sample rate and packet size, the driver's
 ``publish_command_latency`` and a human coupling of the simulator (the simulated ankle follows the
-synthetic subject's intact ankle, so the task stays inside the driver's range of motion) and
+synthetic subject's intact ankle in sit-to-stand, so the task stays inside the driver's range of
+motion) and
 device / watchdog timeouts of 1 s (``BENCH_TIMEOUTS``). A probe
 in this process subscribes:
 
@@ -48,9 +49,17 @@ GRAPH_NODES = ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driv
 HARDWARE = ('vsem_sim_node', 'can_loopback_server')
 RELAY_STAGES = ('source', 'activation', 'msk', 'sink')
 #: Simulator settings of the benchmark: the prosthesis follows the intact ankle
-#: (docs/simulator.md, human coupling).
-SIM_COUPLING = {'human_coupling_stiffness': '1000.0', 'human_coupling_damping': '20.0',
+#: (docs/simulator.md, human coupling), as in the fault suite (test/vsem_harness.py COUPLING).
+SIM_COUPLING = {'human_coupling_stiffness': '2000.0', 'human_coupling_damping': '20.0',
                 'human_load_scale': '1.0'}
+#: The synthetic task of the benchmark, sit-to-stand (intact ankle 0.04-0.27 rad; standing on
+#: toes reaches -0.50 rad, next to the driver's -0.52), and a range of motion of +-0.6 rad: with
+#: the configured range (-0.52, +0.35 rad) 6 of 16 runs ended in a range-of-motion safe state,
+#: which stops the torque frames and leaves nothing to measure. The range-of-motion rule itself
+#: is tested in test/driver and test/faults.
+BENCH_TASK = {'emg_acquisition_node:synthetic_task': 'sit_to_stand',
+              'vsem_driver_node:safety.min_ankle_angle': '-0.6',
+              'vsem_driver_node:safety.max_ankle_angle': '0.6'}
 #: Device and watchdog timeouts of the benchmark, s (config: 0.1-0.2 s), and the longest wait for
 #: the command publisher's node name (0.5 s). A stall of a few hundred ms on a shared CPU would
 #: otherwise latch a fault and stop the torque frames for the rest of the run; with these, a
@@ -340,6 +349,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
     settings = {
         'vsem_driver_node:publish_command_latency': 'true',
         **{f'vsem_sim_node:{k}': v for k, v in SIM_COUPLING.items()},
+        **BENCH_TASK,
         **BENCH_TIMEOUTS,
     }
     command = [str(START_GRAPH), '--sim', '--graph', str(graph_file),
