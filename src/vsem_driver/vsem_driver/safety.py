@@ -9,8 +9,9 @@ reference the device must hold, whether its motor must be enabled, the latched f
 Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants below equal
 them): torque saturation to ``+-max_torque``; torque rate limit; command watchdog; NaN / inf /
 out-of-range commands rejected; ankle range of motion; device heartbeat and state timeouts;
-device fault bits; the device's motor found off while the driver drives it; CAN errors; unauthorised command publishers and unauthenticated commands
-(judged by :mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe
+device fault bits; the device's motor found off while the driver drives it; CAN errors;
+unauthorised command publishers and unauthenticated commands (judged by
+:mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe
 state: zero torque, motor disabled. Faults stay latched until
 :meth:`~SafetySupervisor.request_enable`, which clears them only when no cause persists, and
 refuses with the reason otherwise.
