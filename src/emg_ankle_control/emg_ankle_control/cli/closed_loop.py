@@ -352,6 +352,14 @@ def _trial_summary(evaluation: analysis.ClosedLoopEvaluation, run: TrialRun | No
     return summary
 
 
+def stopped_text(evaluation: analysis.ClosedLoopEvaluation) -> str:
+    """Why a trial's rows do not describe the running loop (``safety.loop_ran`` is false)."""
+    return (f'the device was in the safe state {100 * evaluation.safety.safe_state_fraction:.1f} '
+            f'% of the time while commands came (more than '
+            f'{100 * analysis.MAX_SAFE_STATE_FRACTION:g} %): the rows compare a stopped device; '
+            f'see the faults above, and run the trial again')
+
+
 def _safety_lines(evaluation: analysis.ClosedLoopEvaluation, run: TrialRun | None,
                   max_torque: float) -> list[str]:
     s = evaluation.safety
@@ -366,6 +374,8 @@ def _safety_lines(evaluation: analysis.ClosedLoopEvaluation, run: TrialRun | Non
              f'{100 * s.safe_state_fraction:.1f} % of the time while commands came']
     if s.fault_texts:
         lines.append(f'- fault texts: {"; ".join(s.fault_texts)}')
+    if not s.loop_ran:
+        lines.append(f'- **not a measurement of the loop**: {stopped_text(evaluation)}')
     if run is not None:
         cells = ', '.join(f'{topic} {count}/{evaluation.counts.get(topic, 0)}'
                           for topic, count in run.played.items())
@@ -494,6 +504,10 @@ def run(args) -> int:
     print(f'closed_loop: tables: {args.output / "table3.md"}, {args.output / "table3.json"}')
     for evaluation in evaluations:
         print(f'closed_loop: figure: {args.output / (evaluation.name + ".png")}')
+    for evaluation in evaluations:
+        if not evaluation.safety.loop_ran:
+            print(f'closed_loop: warning: {evaluation.name}: {stopped_text(evaluation)}',
+                  file=sys.stderr)
     return 0
 
 

@@ -42,6 +42,10 @@ from .metrics import nrmse, r2
 from .paper import TABLE_III, PaperAccuracy
 from .segmentation import RepetitionAverage, repetition_average, segment_repetitions
 
+#: Largest share of the commands' span the device may spend in the safe state for the trial's
+#: rows to describe the running loop (above it they compare a stopped device: a fault, not the
+#: model, sets the numbers)
+MAX_SAFE_STATE_FRACTION = 0.05
 ACTIVATION_TYPE = 'emg_ankle_msgs/msg/MuscleActivation'
 TORQUE_COMMAND_TYPE = 'emg_ankle_msgs/msg/AnkleTorque'
 PROSTHESIS_STATE_TYPE = 'emg_ankle_msgs/msg/ProsthesisState'
@@ -123,6 +127,12 @@ class SafetySummary:
     safe_state_fraction: float        # of the state messages within the commands' span
     fault_texts: list[str] = field(default_factory=list)
 
+    @property
+    def loop_ran(self) -> bool:
+        """The device was in the safe state for at most :data:`MAX_SAFE_STATE_FRACTION` of the
+        commands' span (no state message in it: nothing says otherwise)."""
+        return not self.safe_state_fraction > MAX_SAFE_STATE_FRACTION
+
 
 @dataclass(frozen=True)
 class ClosedLoopEvaluation:
@@ -159,6 +169,7 @@ class ClosedLoopEvaluation:
                 'faults_during_commands': self.safety.faults_during,
                 'faults_after_commands': self.safety.faults_after,
                 'safe_state_fraction': self.safety.safe_state_fraction,
+                'loop_ran': self.safety.loop_ran,
                 'fault_texts': self.safety.fault_texts},
             'recorded_messages': self.counts,
             'mean_curves': {name: average.mean.tolist() for name, average in self.averages.items()},
