@@ -246,8 +246,10 @@ def test_bus_server_killed(vsem):
                       if t > t_kill and s.driver_fault_bits & safety.FAULT_CAN)
     assert t_reported - t_kill <= WATCHDOG
     assert vsem.last_state().safe_state
+    # refused: the reader found the bus closed, or (before it did) the driver's sends fail
     response = vsem.set_enabled(True)
-    assert not response.success and 'CAN bus closed' in response.message
+    assert not response.success, response.message
+    assert 'CAN bus closed' in response.message or 'cannot be sent' in response.message
     assert vsem.spin_until(lambda: 'CAN bus lost' in vsem.graph.log('vsem_sim_node'), 5)
     assert_torque_frames_within_limits(vsem)
 

@@ -262,6 +262,18 @@ def test_can_error_recovers_only_on_request():
     assert supervisor.request_enable(0.004)[0]
 
 
+def test_failing_send_refuses_enable_until_a_frame_goes_out():
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    assert_safe(supervisor.on_can_error(0.002, 'CAN send failed: closed', send_failed=True),
+                safety.FAULT_CAN)
+    feed_device(supervisor, 0.003)
+    granted, reason = supervisor.request_enable(0.003)
+    assert not granted and 'CAN frames cannot be sent (CAN send failed: closed)' in reason
+    supervisor.on_frame_sent()
+    assert supervisor.request_enable(0.004)[0]
+
+
 def test_closed_bus_refuses_enable():
     supervisor = enabled_supervisor()
     supervisor.on_can_error(0.001, 'server gone', bus_closed=True)

@@ -450,8 +450,9 @@ class VsemDriverNode(LifecycleNode):
         try:
             self._bus.send(proto.encode(self._protocol, frame))
         except can.CanError as error:
-            self._supervisor.on_can_error(now, f'CAN send failed: {error}')
+            self._supervisor.on_can_error(now, f'CAN send failed: {error}', send_failed=True)
             return False
+        self._supervisor.on_frame_sent()
         return True
 
     def _send_heartbeat(self, now: float) -> None:

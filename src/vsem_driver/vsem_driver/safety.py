@@ -189,6 +189,7 @@ class SafetySupervisor:
         self._device_fault_bits = 0
         self._device_fault_text = ''
         self._bus_closed = ''
+        self._send_failing = ''   # the last frame the driver sent failed: why
         self._intruders: tuple[str, ...] = ()
 
     # -- state -------------------------------------------------------------------------------
@@ -302,12 +303,20 @@ class SafetySupervisor:
         self._heartbeat_t = t
         return self.tick(t)
 
-    def on_can_error(self, t: float, text: str, bus_closed: bool = False) -> TorqueOutput:
-        """A CAN error: error frame, malformed frame, send failure; ``bus_closed``: bus is gone."""
+    def on_can_error(self, t: float, text: str, bus_closed: bool = False,
+                     send_failed: bool = False) -> TorqueOutput:
+        """A CAN error: error frame, malformed frame, send failure; ``bus_closed``: bus is gone;
+        ``send_failed``: a frame could not be sent (enable is refused until one can)."""
         if bus_closed:
             self._bus_closed = text
+        if send_failed:
+            self._send_failing = text
         self._latch(FAULT_CAN, text)
         return self.tick(t)
+
+    def on_frame_sent(self) -> None:
+        """A frame went out on the bus: sending works (again)."""
+        self._send_failing = ''
 
     def on_command_publishers(self, t: float, intruders: tuple[str, ...]) -> TorqueOutput:
         """The publishers of the command topic that are not allowed, now (empty: none).
@@ -355,6 +364,8 @@ class SafetySupervisor:
                           f'{", ".join(self._intruders)}')
         if self._bus_closed:
             causes.append(f'CAN bus closed ({self._bus_closed}): re-configure the driver')
+        elif self._send_failing:
+            causes.append(f'CAN frames cannot be sent ({self._send_failing})')
         return causes
 
     def request_enable(self, t: float) -> tuple[bool, str]:
