@@ -225,8 +225,17 @@ def damage_storage(path: Path):
     (path / 'metadata.yaml').write_text(text)
 
 
+def damage_topic_name(path: Path):
+    """A topic name edited to null (found by test/fuzz/test_fuzz_bagio.py)."""
+    metadata = yaml.safe_load((path / 'metadata.yaml').read_text())
+    entry = metadata['rosbag2_bagfile_information']['topics_with_message_count'][0]
+    entry['topic_metadata']['name'] = None
+    (path / 'metadata.yaml').write_text(yaml.safe_dump(metadata))
+
+
 @pytest.mark.parametrize('damage, message', [
     (damage_truncated, 'truncated or damaged'),
+    (damage_topic_name, 'topic name None of type'),
     (damage_metadata, 'metadata.yaml is missing'),
     (damage_storage, "storage 'hdf5' is not supported"),
 ])

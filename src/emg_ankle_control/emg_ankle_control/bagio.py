@@ -391,6 +391,9 @@ def bag_info(path: str | Path) -> BagInfo:
                                                     int(entry['message_count']))
                   for entry in info['topics_with_message_count'] or []}
         custom = {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
+        for name, (msgtype, _) in topics.items():
+            if not (isinstance(name, str) and isinstance(msgtype, str)):
+                raise TypeError(f'topic name {name!r} of type {msgtype!r}: both must be text')
         return BagInfo(path, storage, topics, custom, int(info['starting_time'][
             'nanoseconds_since_epoch']), int(info['duration']['nanoseconds']))
     except (yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as error:
