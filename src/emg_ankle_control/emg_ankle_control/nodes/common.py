@@ -124,8 +124,9 @@ class Health:
         self.counters[key] = self.counters.get(key, 0) + increment
 
     def set(self, level: int, message: str) -> None:
-        """Set the status; a change of level is published at once (a fault is not delayed)."""
-        changed = level != self.level
+        """Set the status; a change of level or text is published at once (a fault is not delayed:
+        a second fault named while the first still holds is news too)."""
+        changed = (level, message) != (self.level, self.message)
         self.level, self.message = level, message
         if changed:
             self.publish()
