@@ -7,13 +7,16 @@
 | command | effect |
 |---|---|
 | ``flat:S`` | both channels hold their last value for S seconds (electrode off) |
-| ``saturate:S`` | samples x 100, clipped at ``saturation`` V, for S seconds |
+| ``saturate:S`` | amplifier at its rail: x 100 on a ``saturation`` V step, clipped, for S s |
 | ``mains:S`` | 5 mV of mains hum (50 Hz, or ``mains_frequency``) added for S seconds |
 | ``nan:N`` | the next N packets carry NaN / inf samples |
 | ``drop:N`` | the next N packets are not sent (a sequence gap) |
 | ``reorder:N`` | the next N pairs of packets are sent swapped |
 | ``clock_jump:S`` | from now on the stamps are S seconds off (once) |
 | ``clear`` | every fault off |
+
+``saturate`` adds the offset step so that about half the samples sit on the rail however weak
+the EMG is at that moment (x 100 alone left a quiet channel below the rail).
 """
 from __future__ import annotations
 
@@ -97,7 +100,8 @@ class EmgFaultInjector:
         else:
             self._flat_value = None
         if self._active('saturate', packet.stamp):
-            block = np.clip(block * SATURATION_GAIN, -self.saturation, self.saturation)
+            block = np.clip(block * SATURATION_GAIN + self.saturation,
+                            -self.saturation, self.saturation)
         if self._active('mains', packet.stamp):
             t = (packet.stamp * 1e-9) + np.arange(block.shape[1]) / self.sample_rate
             block = block + MAINS_AMPLITUDE * np.sin(2 * np.pi * self.mains_frequency * t)
