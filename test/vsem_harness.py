@@ -29,6 +29,8 @@ CONFIG = Path(__file__).resolve().parents[1] / 'config'
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PROTOCOL = proto.Protocol()
 PROBE_NODE = 'vsem_test_probe'
+# s the graph is left to finish discovery after it is connected (Vsem.wait_ready)
+DISCOVERY_SETTLE_S = 1.0
 # ``vsem_sim_node`` arguments of the closed-loop tests: the user's leg holds the prosthesis near
 # the intact angle (weight-bearing task), firmly: the intact sit-to-stand angle reaches 0.27 rad,
 # the driver's range of motion ends at 0.35 rad
@@ -125,9 +127,11 @@ class Vsem:
     def wait_ready(self, timeout: float = 20.0) -> None:
         """Until both nodes see our topics and the driver is armed without a fault.
 
-        A fault latched while the processes were starting (a start-up stall longer than a
-        timeout, on a loaded machine) is cleared through the enable service, as an operator
-        would: every test starts from the same clean, armed state.
+        Then the graph is left ``DISCOVERY_SETTLE_S`` to finish its discovery: the driver's
+        ``publish()`` stalls of ~335 ms come near a start-up (docs/benchmarks.md); run alone,
+        test_driver_graph.py began a test with such a stall in 5 of 8 runs without the pause, in 2
+        of 14 with it. A fault latched while the processes were starting is cleared through the
+        enable service, as an operator would: every test starts from the same clean, armed state.
         """
         def connected():
             return (self.states and self.recorder.of(proto.DeviceStatus)
@@ -137,6 +141,7 @@ class Vsem:
                     and self.fault_pub.get_subscription_count() > 0
                     and self.set_enabled_client.service_is_ready())
         assert self.spin_until(connected, timeout), 'graph not ready:\n' + self.logs()
+        self.spin(DISCOVERY_SETTLE_S)
         self.clear_startup_faults(timeout)
 
     def clear_startup_faults(self, timeout: float = 20.0) -> None:
