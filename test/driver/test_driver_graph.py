@@ -8,8 +8,10 @@ period (``safety.command_timeout``) of the fault.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -235,6 +237,38 @@ def test_device_switches_its_motor_off(vsem):
     assert vsem.set_enabled(True).success        # nothing persists: the operator re-enables
     vsem.spin(0.3)
     assert vsem.last_state().enabled and not vsem.last_state().driver_fault_bits
+
+
+def _relay_process(driver_pid: int) -> int:
+    """PID of the driver's state relay child (multiprocessing spawn)."""
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            parent = int(stat.read_text().rsplit(')', 1)[1].split()[1])
+            cmdline = (stat.parent / 'cmdline').read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if parent == driver_pid and b'spawn_main' in cmdline:
+            return int(stat.parent.name)
+    raise AssertionError(f'no state relay child of the driver (pid {driver_pid})')
+
+
+def test_state_relay_killed_leaves_the_safe_state_for_good(vsem):
+    enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
+    driver = vsem.graph.processes['vsem_driver_node']
+    t_kill = time.monotonic()
+    os.kill(_relay_process(driver.pid), signal.SIGKILL)
+    # nobody can see the device's state any more: the driver disables it (seen on the bus)
+    assert vsem.spin_until(lambda: any(not f.enable for _, f in vsem.recorder.of(
+        proto.EnableCommand, t_kill)), 5.0), vsem.evidence(t_kill)
+    t_disable = next(t for t, f in vsem.recorder.of(proto.EnableCommand, t_kill) if not f.enable)
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_disable))
+    assert 'state relay process vsem_driver_node_relay died' in vsem.graph.log('vsem_driver_node')
+    response = vsem.set_enabled(True)
+    assert not response.success and 'restart the driver' in response.message, response.message
+    assert driver.poll() is None   # the driver itself goes on, holding the safe state
+    vsem.spin(0.5)
+    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_disable) if f.enable]
+    assert_torque_frames_within_limits(vsem)
 
 
 def test_bus_server_killed(vsem):

@@ -17,9 +17,11 @@ Data path: each fresh ``/ankle/torque_command`` -> who may command torque
 (:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, checked at every tick from the ROS
 graph; with ``command_key_file``, the command's HMAC, sequence and stamp; docs/security.md) ->
 :class:`~vsem_driver.safety.SafetySupervisor` -> one torque frame. A frame reader thread decodes
-the device frames and publishes ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every
+the device frames and builds ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every
 state frame (lowest latency, no polling); a tick timer runs the watchdog and the device timeouts
-and sends the host heartbeat.
+and sends the host heartbeat. What the node publishes goes out through a child process
+(:class:`~vsem_driver.state_relay.StateRelay`): no DDS write, which can block every thread of
+a Python process for ~335 ms, happens in the process that owns the CAN bus.
 ``~/set_enabled`` enables (clearing latched faults whose cause is gone) or disables.
 """
 from __future__ import annotations
@@ -45,6 +47,7 @@ from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameter
 from .runtime import run_node
 from .safety import (SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput,
                      describe_faults)
+from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -120,14 +123,18 @@ class VsemDriverNode(LifecycleNode):
         self._active = False
         self._reset_device_view()
 
-        self._state_pub = self.create_publisher(ProsthesisState, '/prosthesis/state', QOS)
-        self._joint_pub = self.create_publisher(JointState, '/prosthesis/joint_states', QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        topics = {'state': (ProsthesisState, '/prosthesis/state', QOS.depth),
+                  'joint': (JointState, '/prosthesis/joint_states', QOS.depth),
+                  'diagnostics': (DiagnosticArray, '/diagnostics', 10)}
+        self._publish_latency = self.get_parameter('publish_command_latency').value
+        if self._publish_latency:
+            topics['latency'] = (Float64, self.resolve_topic_name('~/command_latency'),
+                                 QOS.depth)
+        self._relay = StateRelay(f'{self.get_name()}_relay', self.get_namespace(), topics,
+                                 self._on_relay_lost)
         self._command_subscription = self.create_subscription(
             AnkleTorque, TOPIC_COMMAND, self._on_torque_command, QOS)
         self.create_service(SetEnabled, '~/set_enabled', self._on_set_enabled)
-        self._latency_pub = (self.create_publisher(Float64, '~/command_latency', QOS)
-                             if self.get_parameter('publish_command_latency').value else None)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter('autostart').value:
             self._autostart_phase = 'configure'
@@ -249,7 +256,16 @@ class VsemDriverNode(LifecycleNode):
 
     def destroy_node(self):
         self._release()
+        self._relay.stop()   # the safe state's last messages go out before the node goes
         super().destroy_node()
+
+    def _on_relay_lost(self, reason: str) -> None:
+        """The child that publishes for the node died: nobody sees the device any more."""
+        self.get_logger().error(f'{reason}: safe state')
+        now = time.monotonic()
+        with self._lock:
+            if self._supervisor is not None:
+                self._apply(now, self._supervisor.request_disable(now))
 
     def _release(self) -> None:
         """Safe state (zero torque, disable), then stop the reader and close the bus."""
@@ -326,13 +342,17 @@ class VsemDriverNode(LifecycleNode):
             counter = self._torque_counter
             self._apply(now, self._supervisor.on_command(now, msg.torque), torque_frame=True)
             frame_sent = self._torque_counter != counter
-        if frame_sent and self._latency_pub is not None:
+        if frame_sent and self._publish_latency:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self._latency_pub.publish(
-                Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
+            self._relay.put('latency',
+                            Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
 
     def _request_enable(self, now: float) -> tuple[bool, str]:
-        """Enable through the supervisor (under the lock); granted: the sequence starts anew."""
+        """Enable through the supervisor (under the lock); granted: the sequence starts anew.
+
+        Refused for good once the relay that publishes the node's state has died."""
+        if self._relay.lost:
+            return False, f'refused: {self._relay.lost} (restart the driver)'
         granted, text = self._supervisor.request_enable(now)
         if granted and self._verifier is not None:
             self._verifier.reset()
@@ -522,12 +542,8 @@ class VsemDriverNode(LifecycleNode):
         joint.position = [state.angle]
         joint.velocity = [state.velocity]
         joint.effort = [loadcell.torque]
-        try:
-            self._state_pub.publish(msg)
-            self._joint_pub.publish(joint)
-        except Exception:   # noqa: BLE001 - rclpy's RCLError when the context went away meanwhile
-            if self.context.ok():
-                raise
+        self._relay.put('state', msg)
+        self._relay.put('joint', joint)
 
     def _publish_diagnostics(self) -> None:
         output = self._output
@@ -553,11 +569,12 @@ class VsemDriverNode(LifecycleNode):
             KeyValue(key='command_publishers', value=', '.join(self._command_publishers)),
             KeyValue(key='commands_authenticated', value=str(self._verifier is not None)),
             KeyValue(key='stale_commands_dropped', value=str(self._stale_commands)),
+            KeyValue(key='messages_dropped_unpublished', value=str(self._relay.dropped)),
         ]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
-        self._diagnostics_pub.publish(array)
+        self._relay.put('diagnostics', array)
 
 
 def main(args=None) -> int:

@@ -1,0 +1,85 @@
+"""The driver's state relay: a real child process publishing over loopback DDS what it is handed."""
+import os
+import signal
+import threading
+
+import pytest
+from std_msgs.msg import Float64
+
+from rosgraph import PROBE_QOS
+from vsem_driver.state_relay import StateRelay
+
+pytestmark = pytest.mark.integration
+TOPIC = '/relay_test'
+
+
+@pytest.fixture
+def relay_env(ros_graph, monkeypatch):
+    """The relay's child inherits this process's environment: the test's own ROS domain."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(ros_graph.domain_id))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return ros_graph
+
+
+def _start(on_lost=lambda reason: None, **kwargs) -> StateRelay:
+    return StateRelay('relay_test_node', '/', {'value': (Float64, TOPIC, 1000)}, on_lost,
+                      **kwargs)
+
+
+def test_every_message_is_published_in_order(relay_env):
+    received = []
+    probe = relay_env.node('relay_probe')
+    probe.create_subscription(Float64, TOPIC, lambda m: received.append(m.data), PROBE_QOS)
+    relay = _start()
+    try:
+        assert relay_env.spin_until(lambda: probe.count_publishers(TOPIC) > 0, 30.0)
+        relay_env.spin_for(0.5)   # the match seen from the child's side too
+        for k in range(600):
+            relay.put('value', Float64(data=float(k)))
+        assert relay_env.spin_until(lambda: len(received) >= 600, 20.0), len(received)
+        assert received == [float(k) for k in range(600)]
+        assert relay.dropped == 0 and not relay.lost
+    finally:
+        relay.stop()
+    assert relay.process.exitcode == 0   # the pipe closed: the child ended by itself
+
+
+def test_killed_child_is_reported_once_and_later_messages_are_ignored(relay_env):
+    reasons = []
+    reported = threading.Event()
+
+    def on_lost(reason):
+        reasons.append(reason)
+        reported.set()
+
+    relay = _start(on_lost)
+    try:
+        os.kill(relay.process.pid, signal.SIGKILL)
+        relay.process.join(10.0)
+        for k in range(100):   # the first send after the death fails
+            relay.put('value', Float64(data=float(k)))
+        assert reported.wait(10.0)
+        for k in range(100):
+            relay.put('value', Float64(data=float(k)))
+    finally:
+        relay.stop()
+    assert len(reasons) == 1
+    assert reasons[0].startswith('state relay process relay_test_node died (exit code -9)')
+    assert relay.lost == reasons[0]
+
+
+def test_a_child_that_falls_behind_never_blocks_put_and_the_oldest_are_counted(relay_env):
+    relay = _start(capacity=50)
+    try:
+        os.kill(relay.process.pid, signal.SIGSTOP)   # the child stops reading the pipe
+        for k in range(20000):   # far beyond the pipe buffer and the queue: put still returns
+            relay.put('value', Float64(data=float(k)))
+        assert relay.dropped > 0
+    finally:
+        os.kill(relay.process.pid, signal.SIGCONT)
+        relay.stop()
+
+
+def test_capacity_below_one_is_refused():
+    with pytest.raises(ValueError, match='state relay capacity = 0 must be at least 1'):
+        StateRelay('x', '/', {}, lambda reason: None, capacity=0)
