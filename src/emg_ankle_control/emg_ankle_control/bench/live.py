@@ -15,7 +15,8 @@ in this process subscribes:
 - ``/emg/raw`` and ``/ankle/torque_command``: sequence gaps (lost packets / withheld commands),
   and the torque commands vs the frames written in the same stamp window.
 
-CPU per process: ``psutil`` CPU time over the measured window / wall time (100 % = one core).
+CPU per process: ``psutil`` CPU time over the measured window / wall time (100 % = one core);
+the driver's figure includes its state-relay child process.
 
 Bare run: the four processes of :mod:`emg_ankle_control.bench.relay` (same message types and
 sizes, executor and QoS), measured by the same probe on ``/bench/...``.
@@ -161,8 +162,18 @@ class Probe:
         self.context.try_shutdown()
 
 
+def _cpu_seconds(process: psutil.Process) -> float:
+    """User + system CPU s of ``process``; 0 for one that has ended meanwhile."""
+    try:
+        times = process.cpu_times()
+    except psutil.Error:
+        return 0.0
+    return times.user + times.system
+
+
 class _Cpu:
-    """CPU seconds of named processes between ``start()`` and ``stop()``."""
+    """CPU seconds of named processes, their children included (the driver's state relay),
+    between ``start()`` and ``stop()``."""
 
     def __init__(self, processes: dict[str, psutil.Process]) -> None:
         self.processes = processes
@@ -171,10 +182,12 @@ class _Cpu:
         times = {}
         for name, process in self.processes.items():
             try:
-                t = process.cpu_times()
-                times[name] = t.user + t.system
+                own = process.cpu_times()
+                children = process.children(recursive=True)
             except psutil.Error:
                 times[name] = float('nan')
+                continue
+            times[name] = own.user + own.system + sum(map(_cpu_seconds, children))
         return times
 
     def start(self) -> None:
