@@ -5,8 +5,8 @@ Fast DDS write can block for ~335 ms near a start-up (docs/benchmarks.md): in th
 process that froze the CAN reader, the heartbeat and the watchdog with it, and the driver
 latched the safe state for a device that was talking all along. So the driver hands every
 message it publishes (``/prosthesis/state``, ``/prosthesis/joint_states``, ``/diagnostics``,
-``~/command_latency``) to :class:`StateRelay`: a thread of its own pickles it into a pipe
-(``put`` only appends to a queue and never waits), and a child process (``multiprocessing``,
+``~/command_latency``) to :class:`StateRelay`: a thread of its own pickles what waits into a
+pipe, in one write (``put`` only appends to a queue and never waits), and a child process (``multiprocessing``,
 *spawn*: a fresh interpreter with its own ROS context, node ``<driver>_relay``) publishes it. A
 stalled write now stalls only the child.
 
@@ -29,7 +29,7 @@ DEFAULT_CAPACITY = 2000
 
 def _relay_main(connection, node_name: str, namespace: str,
                 topics: dict[str, tuple[type, str, int]]) -> None:
-    """Child process: publish every ``(key, message)`` received until the pipe closes."""
+    """Child process: publish every batch of ``(key, message)`` received until the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -42,10 +42,11 @@ def _relay_main(connection, node_name: str, namespace: str,
     try:
         while True:
             try:
-                key, message = connection.recv()
+                batch = connection.recv()
             except (EOFError, OSError):
                 return   # the driver closed the pipe, or died
-            publishers[key].publish(message)
+            for key, message in batch:
+                publishers[key].publish(message)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -119,9 +120,10 @@ class StateRelay:
                     self._condition.wait()
                 if not self._items:
                     return
-                item = self._items.popleft()
+                batch = list(self._items)   # all that waits, in one write: fewer wake-ups
+                self._items.clear()
             try:
-                self._sender.send(item)   # blocks only this thread while the child catches up
+                self._sender.send(batch)   # blocks only this thread while the child catches up
             except (OSError, ValueError) as error:   # BrokenPipeError: the child died
                 with self._condition:
                     stopping = self._stopping
