@@ -15,9 +15,9 @@ TOPIC = '/relay_test'
 
 @pytest.fixture
 def relay_env(ros_graph, monkeypatch):
-    """The relay's child inherits this process's environment: the test's own ROS domain."""
+    """The relay's child inherits this process's environment (loopback discovery, forced by
+    conftest): give it the test's own ROS domain."""
     monkeypatch.setenv('ROS_DOMAIN_ID', str(ros_graph.domain_id))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     return ros_graph
 
 

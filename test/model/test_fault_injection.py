@@ -15,8 +15,8 @@ SECOND = 1_000_000_000
 
 
 def _run(fault: str, amplitude: float) -> dict[str, np.ndarray]:
-    """1 s of EMG of ``amplitude`` V (RMS, on a 1 mV offset), ``fault`` injected at 0.5 s for its duration;
-    returns the quality flags after the last faulty packet."""
+    """1 s of EMG of ``amplitude`` V (RMS, on a 1 mV offset), ``fault`` injected at 0.5 s for
+    its duration; returns the quality flags after the last faulty packet."""
     rng = np.random.default_rng(7)
     injector = EmgFaultInjector(sample_rate=FS)
     monitor = EmgQualityMonitor(QualitySettings(), FS)

@@ -13,7 +13,8 @@ Every indicator carries its state across packets, so packet by packet equals one
   of the change would take longer the stronger the preceding contraction). A channel held at
   the rail is flat too, but it is named saturated, not electrode off;
 - *saturation*: the exponential moving average (``scipy.signal.lfilter`` with carried state,
-  time constant ``window``, as for mains below) of the fraction of samples at or beyond ``saturation_level`` (V) exceeds 5 %;
+  time constant ``window``, as for mains below) of the fraction of samples at or beyond
+  ``saturation_level`` (V) exceeds 5 %;
 - *mains interference*: the power in a narrow band around ``mains_frequency`` (a second-order
   ``scipy.signal.iirpeak`` filter, Q = 10) exceeds ``mains_fraction`` of the channel's power
   above 20 Hz (a 2nd-order Butterworth high-pass removes offset and motion artefact).
@@ -94,12 +95,10 @@ class EmgQualityMonitor:
             self._previous = raw[:, :1]
         change = np.abs(np.diff(raw, axis=1, prepend=self._previous))
         self._previous = raw[:, -1:]
-        still = change < self.settings.flat_level
-        n = raw.shape[1]
-        for channel, row in enumerate(still):
-            moved = np.flatnonzero(~row)
-            self._flat_run[channel] = (self._flat_run[channel] + n if moved.size == 0
-                                       else n - 1 - moved[-1])
+        moved = change >= self.settings.flat_level
+        # the run since the last change that moved (argmax of the reversed row), or longer by n
+        self._flat_run = np.where(moved.any(axis=1), np.argmax(moved[:, ::-1], axis=1),
+                                  self._flat_run + raw.shape[1])
 
     def process(self, raw: np.ndarray) -> dict[str, np.ndarray]:
         """Indicators at the last sample of ``raw`` (channels, n): bool arrays per channel.

@@ -6,14 +6,15 @@ process that froze the CAN reader, the heartbeat and the watchdog with it, and t
 latched the safe state for a device that was talking all along. So the driver hands every
 message it publishes (``/prosthesis/state``, ``/prosthesis/joint_states``, ``/diagnostics``,
 ``~/command_latency``) to :class:`StateRelay`: a thread of its own pickles what waits into a
-pipe, in one write (``put`` only appends to a queue and never waits), and a child process (``multiprocessing``,
-*spawn*: a fresh interpreter with its own ROS context, node ``<driver>_relay``) publishes it. A
-stalled write now stalls only the child.
+pipe, in one write (``put`` only appends to a queue and never waits), and a child process
+(``multiprocessing``, *spawn*: a fresh interpreter with its own ROS context, node
+``<driver>_relay``) publishes it. A stalled write now stalls only the child.
 
 Nothing is dropped while fewer than ``capacity`` messages wait in the queue (2000: 2 s of state
 and joint state at 500 Hz); beyond it the oldest goes, and is counted. The child ignores SIGINT
-(a Ctrl-C reaches the whole process group; the driver must still publish its safe state) and
-ends when the driver closes the pipe or dies. If the child dies, ``on_lost`` is called once with
+(a Ctrl-C reaches the whole process group: what the driver queued before it stops must still go
+out, and its stop must not look like a lost relay) and ends when the driver closes the pipe or
+dies. If the child dies, ``on_lost`` is called once with
 the reason: the driver then goes to its safe state (nobody could see its state any more).
 """
 from __future__ import annotations
