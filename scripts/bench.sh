@@ -16,8 +16,6 @@ if [ ! -f "$ROOT/install/setup.bash" ]; then
   exit 1
 fi
 # shellcheck source=env.sh
-source "$ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-unset ROS_STATIC_PEERS
+source "$ROOT/scripts/env.sh" || exit 1
 cd "$ROOT"
 exec python -m emg_ankle_control.bench "$@"

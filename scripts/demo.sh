@@ -8,8 +8,9 @@
 #   fitted to the real walking trial (config/fitted_subject06.yaml) and the MVC values calibrated
 #   from bags/mvc_calibration. Output in out/demo/ (replaced at every run): table3.md,
 #   table3.json, one PNG per trial, the recordings and every node's log. About 3 minutes on 2
-#   cores (2 with --quick). Loopback-only ROS 2 discovery unless ROS_AUTOMATIC_DISCOVERY_RANGE is
-#   set; ROS domain 101 unless ROS_DOMAIN_ID is set. See docs/closed_loop.md.
+#   cores (2 with --quick). ROS 2 on loopback only (scripts/env.sh: config/fastdds_loopback.xml,
+#   or the Fast DDS profile FASTRTPS_DEFAULT_PROFILES_FILE names); ROS domain 101 unless
+#   ROS_DOMAIN_ID is set. See docs/closed_loop.md.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 if [ ! -f "$ROOT/install/setup.bash" ] || \
@@ -21,13 +22,12 @@ BAGS=("$ROOT/bags/sit_to_stand" "$ROOT/bags/standing_on_toes" "$ROOT/bags/seated
 if [ "${1:-}" = --quick ]; then BAGS=("${BAGS[@]:0:2}"); shift; fi
 case "${1:-}" in -h|--help) sed -n '2,12p' "$0"; exit 0 ;; esac
 
-export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 # shellcheck source=env.sh
-source "$ROOT/scripts/env.sh"
+source "$ROOT/scripts/env.sh" || exit 1
 # Domain 101: the highest id ROS 2 recommends on Linux, outside the tests' 1..100.
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-101}
 OUT=$ROOT/out/demo
 rm -rf "$OUT"
 echo "demo.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID," \
-  "ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE, output $OUT"
+  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE, output $OUT"
 exec closed_loop "${BAGS[@]}" --params "$ROOT/config/fitted_subject06.yaml" --output "$OUT" "$@"

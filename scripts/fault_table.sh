@@ -12,7 +12,7 @@ EMG_ANKLE_FAULT_REPEAT=$repeat EMG_ANKLE_FAULT_LOG=$log \
   bash scripts/test.sh test/faults -q --ignore=test/faults/test_soak.py "$@"
 status=$?
 # shellcheck source=env.sh
-source scripts/env.sh >/dev/null
+source scripts/env.sh >/dev/null || exit 1
 python test/faults/fault_table.py "$log"
 rm -f "$log"
 exit $status

@@ -24,9 +24,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 # shellcheck source=env.sh
-source scripts/env.sh
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-unset ROS_STATIC_PEERS
+source scripts/env.sh || exit 1
 export EMG_ANKLE_TEST_DOMAIN_BASE=$(( $$ % 50 ))
 limit=$(python -c "import sys; print(int(float(sys.argv[1]) * 60 + 300))" "$minutes" 2>/dev/null) \
   || { echo "error: --minutes = $minutes is not a number" >&2; exit 2; }

@@ -18,7 +18,7 @@
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck source=env.sh
-source "$ROOT/scripts/env.sh"
+source "$ROOT/scripts/env.sh" || exit 1
 
 SIM=0 ACQUISITION=1
 PARAMS=$ROOT/config/msk_params.yaml
@@ -147,7 +147,7 @@ if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30; 
   stop_all; exit 1
 fi
 echo "start_graph.sh: graph up: ${NODES[*]} (ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}," \
-  "ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE); Ctrl-C stops it"
+  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE); Ctrl-C stops it"
 
 # Any process that ends stops the graph.
 while true; do

@@ -9,10 +9,9 @@ if [ ! -f install/setup.bash ]; then
   exit 1
 fi
 # shellcheck source=env.sh
-source scripts/env.sh
-# Network rule: loopback-only discovery, and a ROS domain base of this run's own.
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-unset ROS_STATIC_PEERS
+source scripts/env.sh || exit 1
+# Network rule: loopback only (env.sh: config/fastdds_loopback.xml; the tests force it), and a
+# ROS domain base of this run's own.
 export EMG_ANKLE_TEST_DOMAIN_BASE=$(( $$ % 50 ))
 if [ $# -eq 0 ]; then set -- test; fi
 exec python -m pytest "$@"

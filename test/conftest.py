@@ -1,8 +1,9 @@
 """Shared fixtures of the test suite.
 
-Every ROS process a test starts runs with loopback-only discovery and a ROS domain of its own
-(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``ROS_DOMAIN_ID`` distinct per test), whatever
-the calling shell says. See ``rosgraph.py`` for the process helpers and ``vsem_harness.py`` for
+Every ROS process a test starts runs on loopback only, with the project's Fast DDS profile
+(``config/fastdds_loopback.xml``: UDPv4 on 127.0.0.1, no shared memory, no multicast;
+:mod:`emg_ankle_control.dds`) and a ROS domain of its own (``ROS_DOMAIN_ID`` distinct per test),
+whatever the calling shell says. See ``rosgraph.py`` for the process helpers and ``vsem_harness.py`` for
 the real-process VSeM harness (loopback bus server, simulated VSeM, driver, frame recorder).
 """
 from __future__ import annotations
@@ -16,13 +17,12 @@ import pytest
 TEST_DIR = Path(__file__).resolve().parent
 sys.path.insert(0, str(TEST_DIR))
 
-# Forced for this process (in-test rclpy participants) and inherited by every child process.
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.pop('ROS_STATIC_PEERS', None)
+# Forced for this process (in-test rclpy participants) and inherited by every child process;
+# a missing profile stops the whole run here (fail closed).
+from emg_ankle_control import dds  # noqa: E402
+
+os.environ.update(dds.loopback_environment(os.environ, TEST_DIR.parent))
 os.environ.setdefault('PYTHONUNBUFFERED', '1')
-# Fast DDS over UDP (loopback) unless the shell chose, as scripts/env.sh: its shared-memory
-# transport holds a publish() 0.2-0.3 s in ~1 of 10 graph start-ups (docs/benchmarks.md)
-os.environ.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
 
 from rosgraph import RosGraph, next_domain_id  # noqa: E402
 from vsem_harness import Vsem  # noqa: E402

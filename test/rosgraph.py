@@ -54,7 +54,6 @@ class RosGraph:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ)
         self.env['ROS_DOMAIN_ID'] = str(domain_id)
-        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.env['PYTHONUNBUFFERED'] = '1'
         self.processes: dict[str, subprocess.Popen] = {}
         self._context = None

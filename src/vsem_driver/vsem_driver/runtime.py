@@ -14,12 +14,15 @@ already depends on ``vsem_driver`` (the driver must not depend on the model).
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 SPIN_TIMEOUT_S = 0.05
 EXECUTOR_ENV = 'EMG_ANKLE_EXECUTOR'
@@ -41,12 +44,13 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def spin_until_shutdown(node: Node, executor=None) -> None:
-    """Spin ``node`` with ``spin_once(timeout)`` until the context shuts down (signal or API)."""
+def spin_until_shutdown(node: Node, executor=None, stop: threading.Event | None = None) -> None:
+    """Spin ``node`` with ``spin_once(timeout)`` until ``stop`` is set or the context shuts
+    down."""
     executor = executor or make_executor(context=node.context)
     executor.add_node(node)
     try:
-        while node.context.ok():
+        while node.context.ok() and not (stop is not None and stop.is_set()):
             try:
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             except RuntimeError:
@@ -63,15 +67,24 @@ def spin_until_shutdown(node: Node, executor=None) -> None:
 def run_node(factory: Callable[[], Node], args=None) -> int:
     """``main()`` of every node: init, build, spin, and stop cleanly on Ctrl-C / SIGTERM.
 
+    SIGINT and SIGTERM only ask the spin loop to end (rclpy's own handler is off): the callback
+    that runs then finishes with a valid context, the node is destroyed (the driver sends its
+    safe state), and only then is the context shut down. With rclpy's handler the context went
+    away under a running callback, whose next ``publish()`` failed with a FATAL log and a stack
+    trace ("publisher's context is invalid").
+
     A ``NodeConfigurationError`` raised while building the node is printed as one line on
     stderr (no traceback) and the process exits with status 2.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for stop_signal in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(stop_signal, lambda signum, frame: stop.set())
     node = None
     status = 0
     try:
         node = factory()
-        spin_until_shutdown(node)
+        spin_until_shutdown(node, stop=stop)
     except NodeConfigurationError as error:
         print(f'error: {error}', file=sys.stderr)
         status = 2

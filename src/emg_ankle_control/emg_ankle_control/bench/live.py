@@ -40,6 +40,7 @@ import numpy as np
 import psutil
 import yaml
 
+from .. import dds
 from ..nodes.common import STREAM_QOS, stamp_to_nanoseconds
 from .figures import Figure
 
@@ -245,10 +246,8 @@ def _exists(process: psutil.Process) -> bool:
 
 
 def _env(domain_id: int) -> dict:
-    env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
-    env.pop('ROS_STATIC_PEERS', None)
+    env = dds.loopback_environment(os.environ, ROOT)
+    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
     return env
 
 

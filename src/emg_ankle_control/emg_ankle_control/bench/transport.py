@@ -1,17 +1,19 @@
 """Does a Fast DDS transport stall ``publish()`` when peers come and go?
 
     python -m emg_ankle_control.bench.transport [--runs 3] [--seconds 20]
-                                                [--transports DEFAULT UDPv4]
+                                                [--transports profile localhost]
 
-The driver publishes the prosthesis state from its CAN thread at 500 Hz; a ``publish()`` that
-blocks for more than the driver's 100 ms device-state timeout is a false fault. For each Fast DDS
-builtin transport setting (``FASTDDS_BUILTIN_TRANSPORTS``: ``DEFAULT`` = shared memory + UDP,
-``UDPv4``), ``--runs`` publisher processes each publish a ProsthesisState on a reliable
-keep-last-1000 topic every 2 ms for ``--seconds`` s, while once a second a subscriber process
-starts and the oldest of two is stopped (SIGINT and SIGKILL in turn, as a node that exits or
-crashes). Each run prints the longest ``publish()`` and the count over 50 ms; the summary gives
-the worst run per transport. Loopback only (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, a ROS
-domain of its own); every process ends by itself.
+The driver publishes the prosthesis state at 500 Hz; a ``publish()`` that blocks for more than
+the driver's 100 ms device-state timeout is a false fault. Two transport settings, both on
+loopback only: ``profile`` is the project's Fast DDS profile (``config/fastdds_loopback.xml``:
+UDPv4 on 127.0.0.1, no shared memory; :mod:`emg_ankle_control.dds`); ``localhost`` is
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` without a profile, with which rmw_fastrtps uses
+Fast DDS's shared-memory transport beside UDPv4. For each, ``--runs`` publisher processes each
+publish a ProsthesisState on a reliable keep-last-1000 topic every 2 ms for ``--seconds`` s,
+while once a second a subscriber process starts and the oldest of two is stopped (SIGINT and
+SIGKILL in turn, as a node that exits or crashes). Each run prints the longest ``publish()``,
+the count over 50 ms and whether the publisher mapped a Fast DDS shared-memory segment; the
+summary gives the worst run per setting. A ROS domain of its own; every process ends by itself.
 """
 from __future__ import annotations
 
@@ -22,6 +24,9 @@ import signal
 import subprocess
 import sys
 import time
+
+from .. import dds
+from ..dds import maps_fastdds_shared_memory
 
 STALL_S = 0.05
 PUBLISH_PERIOD_S = 0.002
@@ -82,36 +87,46 @@ def _publisher(seconds: float) -> dict:
             durations.append(time.monotonic() - before)
             time.sleep(PUBLISH_PERIOD_S)
     finally:
+        shared_memory = maps_fastdds_shared_memory(os.getpid())
         for subscriber in subscribers:
             subscriber.kill()
             subscriber.wait(10)
         node.destroy_node()
         rclpy.try_shutdown()
     durations.sort()
-    return {'publishes': len(durations), 'max_ms': 1e3 * durations[-1],
+    return {'shared_memory': shared_memory, 'publishes': len(durations), 'max_ms': 1e3 * durations[-1],
             'p999_ms': 1e3 * durations[int(0.999 * (len(durations) - 1))],
             'over_50ms': sum(1 for d in durations if d > STALL_S), 'subscriber_stops': stops}
+
+
+def transport_environment(transport: str) -> dict:
+    """The environment of a ``transport`` setting (``profile`` or ``localhost``)."""
+    domain = os.environ.get('EMG_ANKLE_BENCH_DOMAIN', '103')
+    if transport == 'profile':
+        return dict(dds.loopback_environment(os.environ), ROS_DOMAIN_ID=domain)
+    env = {name: value for name, value in os.environ.items()
+           if name not in dds.PROFILE_VARIABLES + ('ROS_STATIC_PEERS',
+                                                   'FASTDDS_BUILTIN_TRANSPORTS')}
+    return dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=domain)
 
 
 def run(transports: list[str], runs: int, seconds: float, progress=print) -> dict:
     """Every run of every transport, in turns (so load changes hit both alike)."""
     results = {transport: [] for transport in transports}
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=os.environ.get('EMG_ANKLE_BENCH_DOMAIN', '103'))
     for index in range(runs):
         for transport in transports:
             done = subprocess.run(
                 [sys.executable, '-m', __spec__.name, '--role', 'publisher', '--seconds',
-                 str(seconds)], env=dict(env, FASTDDS_BUILTIN_TRANSPORTS=transport),
+                 str(seconds)], env=transport_environment(transport),
                 capture_output=True, text=True, timeout=seconds + 120)
             if done.returncode != 0:
                 raise RuntimeError(f'{transport} run {index + 1} failed: {done.stderr[-2000:]}')
             figures = json.loads(done.stdout.strip().splitlines()[-1])
             results[transport].append(figures)
-            progress(f'transport {transport:8s} run {index + 1}/{runs}: longest publish() '
+            progress(f'transport {transport:9s} run {index + 1}/{runs}: longest publish() '
                      f'{figures["max_ms"]:.1f} ms, {figures["over_50ms"]} over 50 ms '
                      f'({figures["publishes"]} publishes, {figures["subscriber_stops"]} '
-                     'subscribers stopped)')
+                     f'subscribers stopped, shared memory mapped: {figures["shared_memory"]})')
     return results
 
 
@@ -120,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=3)
     parser.add_argument('--seconds', type=float, default=20.0)
-    parser.add_argument('--transports', nargs='+', default=['DEFAULT', 'UDPv4'])
+    parser.add_argument('--transports', nargs='+', choices=('profile', 'localhost'),
+                        default=['localhost', 'profile'])
     parser.add_argument('--role', choices=('main', 'publisher', 'subscriber'), default='main',
                         help=argparse.SUPPRESS)
     args = parser.parse_args(argv)

@@ -33,7 +33,7 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from emg_ankle_control import bagio
+from emg_ankle_control import bagio, dds
 from emg_ankle_control.cli.bag_play import load_messages
 from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS
@@ -136,15 +136,10 @@ def _wait_for(child: Child, condition, timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
-# The DDS settings of scripts/env.sh, as defaults under the caller's own (docs/networking.md):
-# loopback-only discovery; Fast DDS over UDP only (its shared-memory transport can hold a
-# publish() for 0.2-0.3 s when processes start and stop: docs/benchmarks.md)
-DDS_DEFAULTS = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}
-
-
 def child_environment() -> dict:
-    """The caller's environment, with :data:`DDS_DEFAULTS` where the caller set nothing."""
-    env = {**DDS_DEFAULTS, **os.environ}
+    """The caller's environment with the loopback DDS profile (or the caller's own profile:
+    :func:`emg_ankle_control.dds.launcher_environment`); refused when the profile is missing."""
+    env = dds.launcher_environment(os.environ, ROOT)
     env['PYTHONUNBUFFERED'] = '1'
     env['EMG_ANKLE_ROOT'] = str(ROOT)
     return env
@@ -493,8 +488,7 @@ def run(args) -> int:
               f'{mvc[1] * 1e3:.4f} mV from `{args.mvc_bag}` (`{params_yaml}`)',
               f'Playback rate {args.rate:g}, duration {args.duration or "whole bag"}; '
               f'ROS_DOMAIN_ID={env.get("ROS_DOMAIN_ID", "0")}, '
-              f'ROS_AUTOMATIC_DISCOVERY_RANGE={env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}, '
-              f'FASTDDS_BUILTIN_TRANSPORTS={env["FASTDDS_BUILTIN_TRANSPORTS"]}',
+              f'DDS profile {env["FASTRTPS_DEFAULT_PROFILES_FILE"]}',
               f'Weight-bearing tasks: closed loop, human coupling {coupling}'
               + (f'; extra settings: {" ".join(args.settings)}' if args.settings else ''),
               'Synthetic trials (virtual subject, docs/synthetic_subject.md) on a simulated '
@@ -514,8 +508,11 @@ def run(args) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; ``error: ...`` on stderr and exit 2 for bad input or a failed run."""
     args = build_parser().parse_args(argv)
-    for name, value in DDS_DEFAULTS.items():   # this process too
-        os.environ.setdefault(name, value)
+    try:
+        os.environ.update(child_environment())   # this process too (it reads the bags' graph)
+    except dds.DdsEnvironmentError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
     # SIGINT and SIGTERM raise KeyboardInterrupt, also when the caller ignored SIGINT (a
     # background job of a script): the children then inherit the default, so start_graph.sh's
     # trap works.
