@@ -171,9 +171,27 @@ def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
     assert_torque_frames_within_limits(vsem)
 
 
+@pytest.mark.parametrize('push', [20.0, -20.0])
+def test_soft_range_of_motion_holds_a_push_into_the_wall(vsem, push):
+    """A free foot pushed toward a limit for 3 s (statically 20 / 40 = 0.5 rad, beyond it):
+    the virtual wall stops it inside the range; no fault."""
+    start = enable_and_stream(vsem, lambda t: push, seconds=3.0)
+    angles = [f.angle for _, f in vsem.recorder.of(proto.DeviceState, start)]
+    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
+    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
+    deepest = max(angles) if push > 0 else min(angles)
+    assert abs(deepest) > abs(wall), f'never reached the wall: {deepest:.3f} rad'
+    assert abs(deepest) < abs(limit), f'{deepest:.3f} rad: beyond the range of motion'
+    state = vsem.last_state()
+    assert state.driver_fault_bits == 0 and not state.safe_state, state.fault_text
+    assert abs(angles[-1]) < abs(limit)
+    assert_torque_frames_within_limits(vsem)
+
+
 def test_range_of_motion_violation_by_external_torque(vsem):
     enable_and_stream(vsem, lambda t: 0.0, seconds=0.2)
-    vsem.publish_external(2 * JOINT_STIFFNESS * LIMITS.max_ankle_angle)   # pushes past the limit
+    # beyond what the wall holds (its spring gives 20 N*m at the limit, the foot 14)
+    vsem.publish_external(4 * JOINT_STIFFNESS * LIMITS.max_ankle_angle)
     assert vsem.spin_until(lambda: any(
         f.angle > LIMITS.max_ankle_angle for _, f in vsem.recorder.of(proto.DeviceState)), 5)
     t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceState)

@@ -122,13 +122,27 @@ def test_command_limit_itself_is_valid():
     assert supervisor.on_command(0.002, LIMITS.command_limit).enable
 
 
-def test_watchdog_reaches_the_safe_state_within_one_tick_of_the_timeout():
-    supervisor = enabled_supervisor()
-    t = 0.0
-    for _ in range(10):
+def assert_stalled(output) -> None:
+    """The safe state of a stall ridden through: zero torque, motor off, nothing latched."""
+    assert output.safe_state and not output.enable and output.torque_to_send == 0.0
+    assert output.faults == 0 and output.stall.startswith('riding through'), output
+
+
+def run_commands(supervisor: SafetySupervisor, t: float, seconds: float,
+                 torque: float = 5.0) -> float:
+    """Device frames and fresh commands every tick for ``seconds``; returns the time."""
+    end = t + seconds
+    while t < end - 1e-9:
         t += TICK
         feed_device(supervisor, t)
-        assert supervisor.on_command(t, 5.0).enable
+        output = supervisor.on_command(t, torque, age=0.005)
+        assert output.enable and output.torque_frame, output
+    return t
+
+
+def test_watchdog_reaches_the_safe_state_within_one_tick_of_the_timeout():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.05)
     last_command = t
     while t < last_command + LIMITS.command_timeout:
         assert supervisor.tick(t).enable
@@ -136,9 +150,124 @@ def test_watchdog_reaches_the_safe_state_within_one_tick_of_the_timeout():
         feed_device(supervisor, t)
     t += TICK
     output = supervisor.tick(t)
-    assert_safe(output, safety.FAULT_WATCHDOG)
+    assert_stalled(output)   # the safe state at once, ridden through
+    assert 'no torque command' in output.stall
     assert t - last_command <= LIMITS.command_timeout + 2 * TICK
-    # latched; a new command alone does not recover; the enable request does
+    assert supervisor.mode is Mode.STALLED
+
+
+def test_stall_that_recovers_resumes_from_zero_at_the_rate_limit():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.5, torque=100.0)
+    t += LIMITS.command_timeout + 2 * TICK   # the command stream stalls
+    feed_device(supervisor, t)
+    assert_stalled(supervisor.tick(t))
+    for _ in range(3):   # still stalled while no command comes
+        t += TICK
+        feed_device(supervisor, t)
+        assert_stalled(supervisor.tick(t))
+    t += TICK
+    feed_device(supervisor, t)
+    resumed = supervisor.on_command(t, 100.0, age=0.005)
+    assert resumed.enable and resumed.torque_frame and resumed.faults == 0 and not resumed.stall
+    assert resumed.torque_to_send == 0.0   # ramps in from zero
+    sent, sent_t = 0.0, t
+    while sent < 100.0:
+        t += TICK
+        feed_device(supervisor, t)
+        output = supervisor.on_command(t, 100.0, age=0.005)
+        assert output.torque_to_send - sent <= LIMITS.max_torque_rate * (t - sent_t) + 1e-9
+        sent, sent_t = output.torque_to_send, t
+    assert supervisor.stalls_in_window == 1
+
+
+def test_device_stream_stall_rides_through_and_resumes_with_fresh_commands():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.2)
+    for _ in range(int(1.5 * LIMITS.state_timeout / TICK) + 2):   # state frames stop
+        t += TICK
+        supervisor.on_device_heartbeat(t)
+        output = supervisor.on_command(t, 5.0, age=0.005)
+    assert_stalled(output)
+    assert 'no device state frame' in output.stall
+    t += TICK
+    feed_device(supervisor, t)   # the device is back
+    assert supervisor.on_command(t, 5.0, age=0.005).enable
+
+
+def test_stall_that_recurs_locks_out():
+    supervisor = enabled_supervisor()
+    t = 0.0
+    for stall in range(1, LIMITS.ride_through_count + 2):
+        t = run_commands(supervisor, t, 0.3)
+        t += LIMITS.command_timeout + 2 * TICK
+        feed_device(supervisor, t)
+        output = supervisor.tick(t)
+        if stall <= LIMITS.ride_through_count:
+            assert_stalled(output)
+            t += TICK
+            feed_device(supervisor, t)
+            assert supervisor.on_command(t, 5.0, age=0.005).enable
+    assert_safe(output, safety.FAULT_WATCHDOG)   # the third stall within 10 s: latched
+    assert 'stall 3 within 10 s' in output.text
+    t += TICK
+    feed_device(supervisor, t)
+    assert_safe(supervisor.on_command(t, 5.0, age=0.005), safety.FAULT_WATCHDOG)
+    assert supervisor.request_enable(t)[0]   # the operator's enable clears the lock-out
+    assert supervisor.stalls_in_window == 0
+    # stalls further apart than the window ride through again and again
+    t = run_commands(supervisor, t, 0.1)
+    for _ in range(2 * LIMITS.ride_through_count):
+        t = run_commands(supervisor, t, LIMITS.ride_through_window / 2)
+        t += LIMITS.command_timeout + 2 * TICK
+        feed_device(supervisor, t)
+        assert_stalled(supervisor.tick(t))
+
+
+def test_stall_longer_than_the_bound_latches():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.2)
+    last_command = t
+    while t - last_command <= LIMITS.ride_through_max_stall:
+        t += TICK
+        feed_device(supervisor, t)
+        output = supervisor.tick(t)
+        if t - last_command > LIMITS.command_timeout + TICK:
+            assert output.safe_state
+    assert_safe(output, safety.FAULT_WATCHDOG)
+    assert 'longer than ride_through_max_stall' in output.text
+    assert t - last_command <= LIMITS.ride_through_max_stall + 2 * TICK
+    t += TICK
+    feed_device(supervisor, t)
+    assert_safe(supervisor.on_command(t, 5.0, age=0.005), safety.FAULT_WATCHDOG)
+
+
+def test_stale_command_is_never_sent_after_a_stall():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.2, torque=5.0)
+    t += 0.3   # the pipeline froze: 20 commands of 50 N*m, stamped 0.30 .. 0.11 s ago, queued
+    feed_device(supervisor, t)
+    queued = [supervisor.on_command(t, 50.0, age=0.3 - k * 0.01) for k in range(20)]
+    assert all(not q.enable and not q.torque_frame for q in queued)
+    assert supervisor.stale_commands_dropped == 20
+    assert supervisor.mode is Mode.STALLED
+    sent = []
+    for _ in range(100):   # fresh commands of 5 N*m: resumed; 50 N*m never reaches the device
+        t += TICK
+        feed_device(supervisor, t)
+        output = supervisor.on_command(t, 5.0, age=0.005)
+        assert output.enable and output.torque_frame
+        sent.append(output.torque_to_send)
+    assert max(sent) == pytest.approx(5.0) and sent[0] == 0.0
+
+
+def test_latched_watchdog_needs_the_enable_request_when_ride_through_is_off():
+    limits = SafetyLimits(ride_through_count=0)
+    supervisor = enabled_supervisor(limits=limits)
+    t = run_commands(supervisor, 0.0, 0.05)
+    t += limits.command_timeout + 2 * TICK
+    feed_device(supervisor, t)
+    assert_safe(supervisor.tick(t), safety.FAULT_WATCHDOG)
     assert_safe(supervisor.on_command(t + TICK, 5.0), safety.FAULT_WATCHDOG)
     feed_device(supervisor, t + TICK)
     assert supervisor.request_enable(t + TICK)[0]
@@ -183,10 +312,16 @@ def test_device_heartbeat_lost():
         output = supervisor.on_command(t, 1.0)
         if output.safe_state:
             break
-    assert_safe(output, safety.FAULT_HEARTBEAT)
+    assert_stalled(output)
+    assert 'no device heartbeat' in output.stall
     assert t <= LIMITS.device_heartbeat_timeout + TICK
     granted, reason = supervisor.request_enable(t)
     assert not granted and 'heartbeat' in reason
+    while t < LIMITS.ride_through_max_stall + 2 * TICK:   # lost for good: latched
+        t += TICK
+        supervisor.on_device_state(t, 0.0, 0.0)
+        output = supervisor.on_command(t, 1.0, age=0.005)
+    assert_safe(output, safety.FAULT_HEARTBEAT)
 
 
 def test_state_frames_lost():
@@ -198,9 +333,14 @@ def test_state_frames_lost():
         output = supervisor.on_command(t, 1.0)
         if output.safe_state:
             break
-    assert_safe(output, safety.FAULT_STALE_STATE)
+    assert_stalled(output)
     assert t <= LIMITS.state_timeout + TICK
     assert not supervisor.request_enable(t)[0]
+    while t < LIMITS.ride_through_max_stall + 2 * TICK:   # lost for good: latched
+        t += TICK
+        supervisor.on_device_heartbeat(t)
+        output = supervisor.on_command(t, 1.0, age=0.005)
+    assert_safe(output, safety.FAULT_STALE_STATE)
 
 
 def test_device_fault_bits():
@@ -373,7 +513,7 @@ def test_invariants_under_random_events(sequence):
             assert t - last_heartbeat <= LIMITS.device_heartbeat_timeout
             assert t - last_state <= LIMITS.state_timeout
             assert LIMITS.min_ankle_angle <= angle <= LIMITS.max_ankle_angle
-            if kind == 'command':
+            if output.torque_frame:
                 step = abs(output.torque_to_send - last_sent)
                 assert step <= LIMITS.max_torque_rate * (t - last_sent_t) + 1e-9
                 last_sent, last_sent_t = output.torque_to_send, t

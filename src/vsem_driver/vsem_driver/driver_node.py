@@ -69,6 +69,16 @@ _SAFETY_DESCRIPTIONS = {
     'device_heartbeat_timeout': 'longest time without a device heartbeat frame, s',
     'state_timeout': 'longest time without a device state frame, s',
     'motor_enable_timeout': 'longest time the device may report its motor off once enabled, s',
+    'soft_limit_margin': 'width of the virtual wall inside each end of the range of motion, rad',
+    'soft_limit_stiffness': 'spring of the virtual wall, N*m/rad',
+    'soft_limit_damping': 'damper of the virtual wall (toward the limit only), N*m*s/rad',
+    'soft_limit_lookahead': 'the wall acts on the angle predicted this far ahead, s',
+    'ride_through_count': 'stream stalls ridden through within ride_through_window; the next '
+                          'one latches (0: every stall latches)',
+    'ride_through_window': 'window of the stall count, s',
+    'ride_through_max_stall': 'a stream silent longer than this latches, s',
+    'resume_command_age': 'after a stall only a command stamped at most this long ago resumes '
+                          'the torque (older ones are dropped), s',
 }
 
 PARAMETERS = {
@@ -151,6 +161,8 @@ class VsemDriverNode(LifecycleNode):
         self._commanded_torque = 0.0
         self._output = TorqueOutput(0.0, False, 0, '')
         self._reported_faults = 0
+        self._reported_stall = ''
+        self._publish_diagnostics_soon = False
         self._next_heartbeat = 0.0
         self._next_diagnostics = 0.0
 
@@ -340,7 +352,9 @@ class VsemDriverNode(LifecycleNode):
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
             counter = self._torque_counter
-            self._apply(now, self._supervisor.on_command(now, msg.torque), torque_frame=True)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            age = (self.get_clock().now().nanoseconds - stamp) * 1e-9 if stamp else None
+            self._apply(now, self._supervisor.on_command(now, msg.torque, age))
             frame_sent = self._torque_counter != counter
         if frame_sent and self._publish_latency:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -491,8 +505,16 @@ class VsemDriverNode(LifecycleNode):
         self._send(now, proto.EnableCommand(False))
         self._enable_sent = False
 
-    def _apply(self, now: float, output: TorqueOutput, torque_frame: bool = False) -> None:
+    def _apply(self, now: float, output: TorqueOutput) -> None:
         """Make the device do what ``output`` says: enable / safe-state frames, torque frame."""
+        if output.stall != self._reported_stall:
+            if output.stall:
+                self.get_logger().warning(f'safe state, not latched: {output.stall}')
+            elif not output.faults:
+                self.get_logger().info('stream back: torque resumes from zero at the rate limit')
+            self._reported_stall = output.stall
+            self._publish_diagnostics_soon = True
+        torque_frame = output.torque_frame
         if output.enable:
             if not self._enable_sent:
                 # a heartbeat first: after a stall of this process the device's host-heartbeat
@@ -507,6 +529,10 @@ class VsemDriverNode(LifecycleNode):
             self._send_safe_state(now)
             output = self._supervisor.tick(now)
         self._output = output
+        if self._publish_diagnostics_soon:
+            self._publish_diagnostics_soon = False
+            self._publish_diagnostics()
+            self._publish_state()
         if output.faults != self._reported_faults:
             new = output.faults & ~self._reported_faults
             self._reported_faults = output.faults
@@ -535,7 +561,7 @@ class VsemDriverNode(LifecycleNode):
         msg.safe_state = output.safe_state
         msg.device_fault_bits = status.fault_bits
         msg.driver_fault_bits = output.faults
-        msg.fault_text = output.text
+        msg.fault_text = output.text or output.stall
         joint = JointState()
         joint.header.stamp = stamp
         joint.name = [JOINT]
@@ -553,6 +579,9 @@ class VsemDriverNode(LifecycleNode):
         if output.faults:
             status.level = DiagnosticStatus.ERROR
             status.message = f'safe state: {describe_faults(output.faults)}: {output.text}'
+        elif output.stall:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'safe state, not latched: {output.stall}'
         elif output.safe_state:
             status.level = DiagnosticStatus.WARN
             mode = self._supervisor.mode.value if self._supervisor else 'unconfigured'
@@ -570,6 +599,10 @@ class VsemDriverNode(LifecycleNode):
             KeyValue(key='commands_authenticated', value=str(self._verifier is not None)),
             KeyValue(key='stale_commands_dropped', value=str(self._stale_commands)),
             KeyValue(key='messages_dropped_unpublished', value=str(self._relay.dropped)),
+            KeyValue(key='stalls_in_window', value=str(
+                self._supervisor.stalls_in_window if self._supervisor else 0)),
+            KeyValue(key='stale_commands_dropped_after_stall', value=str(
+                self._supervisor.stale_commands_dropped if self._supervisor else 0)),
         ]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()

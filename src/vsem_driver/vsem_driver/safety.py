@@ -7,7 +7,8 @@ periodic :meth:`~SafetySupervisor.tick`. Each returns a :class:`TorqueOutput`: t
 reference the device must hold, whether its motor must be enabled, the latched faults.
 
 Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants below equal
-them): torque saturation to ``+-max_torque``; torque rate limit; command watchdog; NaN / inf /
+them): torque saturation to ``+-max_torque``; torque rate limit; a soft range of motion (a
+virtual wall inside the range, :func:`soft_limit_torque`); command watchdog; NaN / inf /
 out-of-range commands rejected; ankle range of motion; device heartbeat and state timeouts;
 device fault bits; the device's motor found off while the driver drives it; CAN errors;
 unauthorised command publishers and unauthenticated commands (judged by
@@ -16,14 +17,23 @@ state: zero torque, motor disabled. Faults stay latched until
 :meth:`~SafetySupervisor.request_enable`, which clears them only when no cause persists, and
 refuses with the reason otherwise.
 
+Transient stalls ride through: a command or device stream that stops past its timeout while
+``ACTIVE`` gives the safe state at once (zero torque, motor disabled) without latching (mode
+``STALLED``); when fresh commands and device frames are back the motor is enabled again and the
+torque ramps in from zero at the rate limit. A stall longer than ``ride_through_max_stall``, or
+more than ``ride_through_count`` stalls within ``ride_through_window``, latches the stream's
+fault (a recloser's lock-out). Every other fault latches at once.
+
 Modes: ``DISABLED`` (the initial mode, after a fault and after ``request_disable``); ``ARMED``
 (enable granted, waiting for the first fresh command: the motor is not enabled without a live
-command stream); ``ACTIVE`` (motor enabled, the watchdog runs).
+command stream); ``ACTIVE`` (motor enabled, the watchdog runs); ``STALLED`` (motor disabled,
+riding through a stream stall, no fault latched).
 """
 from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from dataclasses import dataclass, fields
 
 # Fault bits, equal to the FAULT_* constants of emg_ankle_msgs/msg/ProsthesisState.msg.
@@ -63,6 +73,14 @@ _RANGES = {
     'device_heartbeat_timeout': ('s', 0.0, 5.0, False),
     'state_timeout': ('s', 0.0, 5.0, False),
     'motor_enable_timeout': ('s', 0.0, 5.0, False),
+    'soft_limit_margin': ('rad', 0.0, 0.5, False),
+    'soft_limit_stiffness': ('N*m/rad', 0.0, 5000.0, True),
+    'soft_limit_damping': ('N*m*s/rad', 0.0, 100.0, True),
+    'soft_limit_lookahead': ('s', 0.0, 0.2, True),
+    'ride_through_count': ('', 0, 100, True),
+    'ride_through_window': ('s', 0.0, 3600.0, False),
+    'ride_through_max_stall': ('s', 0.0, 10.0, False),
+    'resume_command_age': ('s', 0.0, 5.0, False),
 }
 
 
@@ -92,6 +110,22 @@ class SafetyLimits:
         Longest time after the motor was enabled (mode ``ACTIVE``) during which a status frame
         may still report it off (frames already on their way), s; later such a frame means the
         device switched its motor off (its host-heartbeat timeout) or never enabled it.
+    soft_limit_margin : float
+        Width of the virtual wall inside each end of the range of motion, rad.
+    soft_limit_stiffness, soft_limit_damping : float
+        Spring (N*m/rad) and damper (N*m*s/rad, only while moving toward the limit) of the wall.
+    soft_limit_lookahead : float
+        The wall acts on the angle predicted this far ahead from the velocity, s.
+    ride_through_count : int
+        Stream stalls ridden through within ``ride_through_window``; the next one latches
+        (0: every stall latches).
+    ride_through_window : float
+        Window of the stall count, s.
+    ride_through_max_stall : float
+        A stream silent for longer than this (from its last message) latches, s.
+    resume_command_age : float
+        After a stall, only a command whose header stamp is at most this old resumes the
+        torque (older ones, queued during the stall, are never sent), s.
     """
 
     max_torque: float = 120.0
@@ -103,6 +137,14 @@ class SafetyLimits:
     device_heartbeat_timeout: float = 0.2
     state_timeout: float = 0.1
     motor_enable_timeout: float = 0.1
+    soft_limit_margin: float = 0.1
+    soft_limit_stiffness: float = 200.0
+    soft_limit_damping: float = 2.0
+    soft_limit_lookahead: float = 0.01
+    ride_through_count: int = 2
+    ride_through_window: float = 10.0
+    ride_through_max_stall: float = 1.0
+    resume_command_age: float = 0.1
 
     def __post_init__(self):
         for item in fields(self):
@@ -120,6 +162,50 @@ class SafetyLimits:
                 f'command_limit = {self.command_limit:g} N*m is outside [max_torque = '
                 f'{self.max_torque:g}, 2000] N*m: a command the driver would saturate cannot be '
                 f'invalid')
+        if isinstance(self.ride_through_count, float):
+            raise SafetyLimitsError(f'ride_through_count = {self.ride_through_count!r} is not an '
+                                    f'integer in [0, 100]')
+        half_range = (self.max_ankle_angle - self.min_ankle_angle) / 2
+        if self.soft_limit_margin >= half_range:
+            raise SafetyLimitsError(
+                f'soft_limit_margin = {self.soft_limit_margin:g} rad is outside (0, '
+                f'{half_range:g}) rad: the walls would meet (half the range of motion)')
+        longest = max(self.command_timeout, self.device_heartbeat_timeout, self.state_timeout)
+        if self.ride_through_max_stall <= longest:
+            raise SafetyLimitsError(
+                f'ride_through_max_stall = {self.ride_through_max_stall:g} s is outside '
+                f'({longest:g}, 10] s: it must exceed every stream timeout')
+
+
+def soft_limit_torque(command: float, angle: float, velocity: float,
+                      limits: SafetyLimits) -> float:
+    """The command with the virtual wall of the soft range of motion, N*m (+ dorsiflexion).
+
+    The wall acts on the angle predicted ``soft_limit_lookahead`` ahead (``angle + velocity *
+    lookahead``: the torque loop and the frames take that long to act). At a predicted depth
+    ``p`` (rad) into a wall of width ``soft_limit_margin``, the part of the command that pushes
+    toward the limit is scaled by ``max(0, 1 - p / margin)`` (none of it is left at the limit),
+    and the wall adds ``K p + B w`` toward the inside (the damper only while the ankle moves
+    toward the limit). Outside the walls the command is unchanged. The result is saturated like
+    any command and rate limited.
+    """
+    margin = limits.soft_limit_margin
+    predicted = angle + velocity * limits.soft_limit_lookahead
+    upper = limits.max_ankle_angle - margin
+    lower = limits.min_ankle_angle + margin
+    if predicted > upper:
+        depth = predicted - upper
+        keep = max(0.0, 1.0 - depth / margin)
+        return (keep * max(command, 0.0) + min(command, 0.0)
+                - limits.soft_limit_stiffness * depth
+                - limits.soft_limit_damping * max(velocity, 0.0))
+    if predicted < lower:
+        depth = lower - predicted
+        keep = max(0.0, 1.0 - depth / margin)
+        return (keep * min(command, 0.0) + max(command, 0.0)
+                + limits.soft_limit_stiffness * depth
+                - limits.soft_limit_damping * min(velocity, 0.0))
+    return command
 
 
 @dataclass(frozen=True)
@@ -136,12 +222,19 @@ class TorqueOutput:
         Latched ``FAULT_*`` bits.
     text : str
         Reason of the latest fault, '' when none.
+    torque_frame : bool
+        A torque frame with ``torque_to_send`` must go out now (a fresh command, or a new
+        wall torque of the soft range of motion).
+    stall : str
+        The stream stall being ridden through (mode ``STALLED``), '' when none.
     """
 
     torque_to_send: float
     enable: bool
     faults: int
     text: str
+    torque_frame: bool = False
+    stall: str = ''
 
     @property
     def safe_state(self) -> bool:
@@ -152,6 +245,7 @@ class Mode(enum.Enum):
     DISABLED = 'disabled'
     ARMED = 'armed'
     ACTIVE = 'active'
+    STALLED = 'stalled'
 
 
 class SafetySupervisor:
@@ -181,11 +275,17 @@ class SafetySupervisor:
         self._text = ''
         self._sent_torque = 0.0
         self._sent_t = t
+        self._command = 0.0                  # the last valid command, N*m
         self._command_t: float | None = None
         self._active_t: float | None = None
         self._heartbeat_t: float | None = None
         self._state_t: float | None = None
         self._angle: float | None = None
+        self._velocity = 0.0
+        self._wall_in_use = False            # the torque last sent held a wall torque
+        self._stall: tuple[int, str] | None = None   # (fault bit, text) being ridden through
+        self._stall_onsets: deque[float] = deque()
+        self.stale_commands_dropped = 0      # commands queued during a stall, never sent
         self._device_fault_bits = 0
         self._device_fault_text = ''
         self._bus_closed = ''
@@ -202,42 +302,112 @@ class SafetySupervisor:
     def fault_text(self) -> str:
         return self._text
 
+    @property
+    def stalls_in_window(self) -> int:
+        """Stalls ridden through within the last ``ride_through_window``."""
+        return len(self._stall_onsets)
+
     def _latch(self, bit: int, text: str) -> None:
         if not self._faults & bit:
             self._faults |= bit
             self._text = text
         self.mode = Mode.DISABLED
         self._sent_torque = 0.0
+        self._stall = None
 
-    def _output(self) -> TorqueOutput:
+    def _output(self, torque_frame: bool = False) -> TorqueOutput:
         enable = self.mode is Mode.ACTIVE and self._faults == 0
-        return TorqueOutput(self._sent_torque if enable else 0.0, enable, self._faults, self._text)
+        return TorqueOutput(self._sent_torque if enable else 0.0, enable, self._faults,
+                            self._text, torque_frame and enable,
+                            self._stall[1] if self._stall else '')
+
+    def _silences(self, t: float) -> list[tuple[int, str, float]]:
+        """(fault bit, text, time of the last message) of each stream silent past its timeout."""
+        limits = self.limits
+        found = []
+        if self.mode in (Mode.ACTIVE, Mode.STALLED) and self._command_t is not None and \
+                t - self._command_t > limits.command_timeout:
+            found.append((FAULT_WATCHDOG,
+                          f'no torque command for {1e3 * (t - self._command_t):.0f} ms '
+                          f'(command_timeout = {1e3 * limits.command_timeout:g} ms)',
+                          self._command_t))
+        if self._heartbeat_t is not None and \
+                t - self._heartbeat_t > limits.device_heartbeat_timeout:
+            found.append((FAULT_HEARTBEAT,
+                          f'no device heartbeat for {1e3 * (t - self._heartbeat_t):.0f} ms '
+                          f'(device_heartbeat_timeout = '
+                          f'{1e3 * limits.device_heartbeat_timeout:g} ms)', self._heartbeat_t))
+        if self._state_t is not None and t - self._state_t > limits.state_timeout:
+            found.append((FAULT_STALE_STATE,
+                          f'no device state frame for {1e3 * (t - self._state_t):.0f} ms '
+                          f'(state_timeout = {1e3 * limits.state_timeout:g} ms)', self._state_t))
+        return found
 
     def _check_timeouts(self, t: float) -> None:
         limits = self.limits
-        if self.mode is Mode.ACTIVE and t - self._command_t > limits.command_timeout:
-            self._latch(FAULT_WATCHDOG,
-                        f'no torque command for {1e3 * (t - self._command_t):.0f} ms '
-                        f'(command_timeout = {1e3 * limits.command_timeout:g} ms)')
-        if self._heartbeat_t is not None and \
-                t - self._heartbeat_t > limits.device_heartbeat_timeout:
-            self._latch(FAULT_HEARTBEAT,
-                        f'no device heartbeat for {1e3 * (t - self._heartbeat_t):.0f} ms '
-                        f'(device_heartbeat_timeout = {1e3 * limits.device_heartbeat_timeout:g}'
-                        f' ms)')
-        if self._state_t is not None and t - self._state_t > limits.state_timeout:
-            self._latch(FAULT_STALE_STATE,
-                        f'no device state frame for {1e3 * (t - self._state_t):.0f} ms '
-                        f'(state_timeout = {1e3 * limits.state_timeout:g} ms)')
+        silences = self._silences(t)
+        if self.mode is Mode.ACTIVE and silences:
+            self._begin_stall(t, silences[0][0], silences[0][1])
+        elif self.mode is Mode.STALLED:
+            for bit, text, last in silences:
+                if t - last > limits.ride_through_max_stall:
+                    self._latch(bit, f'{text}: longer than ride_through_max_stall = '
+                                     f'{limits.ride_through_max_stall:g} s, latched')
+        else:   # DISABLED, ARMED: a silent device latches (enable is refused while it lasts)
+            for bit, text, _ in silences:
+                self._latch(bit, text)
+
+    def _begin_stall(self, t: float, bit: int, text: str) -> None:
+        """A stream stalled while ``ACTIVE``: ride through (safe state, no fault), or latch when
+        ``ride_through_count`` stalls happened within ``ride_through_window`` already."""
+        limits = self.limits
+        while self._stall_onsets and t - self._stall_onsets[0] > limits.ride_through_window:
+            self._stall_onsets.popleft()
+        count = len(self._stall_onsets) + 1
+        if count > limits.ride_through_count:
+            self._latch(bit, f'{text}: stall {count} within {limits.ride_through_window:g} s '
+                             f'(ride_through_count = {limits.ride_through_count}), latched')
+            return
+        self._stall_onsets.append(t)
+        self.mode = Mode.STALLED
+        self._sent_torque = 0.0
+        self._stall = (bit, f'riding through: {text} (stall {count} of '
+                            f'{limits.ride_through_count} allowed within '
+                            f'{limits.ride_through_window:g} s)')
+
+    def _send_limited(self, t: float) -> None:
+        """The next torque to send: the command with the soft range of motion, saturated to
+        ``+-max_torque`` and rate limited from the torque sent before."""
+        limits = self.limits
+        angle = self._angle if self._angle is not None else 0.0
+        target = soft_limit_torque(self._command, angle, self._velocity, limits)
+        self._wall_in_use = target != self._command
+        target = min(max(target, -limits.max_torque), limits.max_torque)
+        max_step = limits.max_torque_rate * max(0.0, t - self._sent_t)
+        step = min(max(target - self._sent_torque, -max_step), max_step)
+        self._sent_torque = min(max(self._sent_torque + step, -limits.max_torque),
+                                limits.max_torque)
+        self._sent_t = t
+
+
+    def _in_wall(self) -> bool:
+        """The predicted angle is inside a wall of the soft range of motion."""
+        return self._angle is not None and soft_limit_torque(
+            1.0, self._angle, self._velocity, self.limits) != 1.0
 
     # -- events ------------------------------------------------------------------------------
-    def on_command(self, t: float, torque: float) -> TorqueOutput:
-        """A fresh torque command (N*m, + dorsiflexion) arrived at ``t``.
+    def on_command(self, t: float, torque: float, age: float | None = None) -> TorqueOutput:
+        """A fresh torque command (N*m, + dorsiflexion) arrived at ``t``; ``age``: how old its
+        header stamp is, s (None: unknown).
 
         Invalid commands (NaN, inf, ``|torque| > command_limit``) are rejected and latched.
-        A valid command in mode ``ARMED`` enables the motor (mode ``ACTIVE``). In ``ACTIVE`` the
-        returned ``torque_to_send`` is the command saturated to ``+-max_torque`` and rate
-        limited from the previous sent torque: one torque frame per fresh command.
+        A valid command in mode ``ARMED`` enables the motor (mode ``ACTIVE``); in ``STALLED``
+        it resumes (the motor enabled again, the torque ramping from zero) when the device
+        streams are fresh and the command is at most ``resume_command_age`` old (an older one
+        is dropped: it was queued during the stall). In ``ACTIVE`` the returned
+        ``torque_to_send`` is the command with the soft range of motion
+        (:func:`soft_limit_torque`), saturated to ``+-max_torque`` and rate limited from the
+        previous sent torque: one torque frame per fresh command.
         """
         limits = self.limits
         if not (isinstance(torque, (int, float)) and math.isfinite(torque)
@@ -246,33 +416,46 @@ class SafetySupervisor:
                         f'torque command = {torque!r} N*m is outside [-{limits.command_limit:g},'
                         f' {limits.command_limit:g}] N*m: rejected')
             return self.tick(t)
+        self._check_timeouts(t)   # a gap before this command is a stall before it is used
+        if self.mode is Mode.STALLED and age is not None and age > limits.resume_command_age:
+            self.stale_commands_dropped += 1
+            return self._output()
         self._command_t = t
-        self._check_timeouts(t)
+        self._command = float(torque)
+        if self.mode is Mode.STALLED and self._faults == 0 and not self._silences(t):
+            self.mode = Mode.ARMED   # resumes below, from zero torque
+            self._stall = None
         if self.mode is Mode.ARMED and self._faults == 0:
             self.mode = Mode.ACTIVE
             self._active_t = t
             self._sent_torque = 0.0
             self._sent_t = t
         if self.mode is Mode.ACTIVE and self._faults == 0:
-            target = min(max(torque, -limits.max_torque), limits.max_torque)
-            max_step = limits.max_torque_rate * max(0.0, t - self._sent_t)
-            step = min(max(target - self._sent_torque, -max_step), max_step)
-            self._sent_torque = min(max(self._sent_torque + step, -limits.max_torque),
-                                    limits.max_torque)
-            self._sent_t = t
+            self._send_limited(t)
+            return self._output(torque_frame=True)
         return self._output()
 
     def on_device_state(self, t: float, angle: float, velocity: float) -> TorqueOutput:
-        """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s)."""
-        del velocity  # no velocity limit (docs/safety.md)
+        """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s).
+
+        Outside the range of motion: latched. Inside a wall of the soft range of motion (and on
+        the first frame out of it) the torque is recomputed and a torque frame is due
+        (``torque_frame``), so the wall acts at the state rate, not only the command rate.
+        """
         self._state_t = t
         self._angle = angle
+        self._velocity = velocity
         limits = self.limits
         if not limits.min_ankle_angle <= angle <= limits.max_ankle_angle:
             self._latch(FAULT_RANGE_OF_MOTION,
                         f'ankle angle = {angle:.3f} rad is outside the range of motion '
                         f'[{limits.min_ankle_angle:g}, {limits.max_ankle_angle:g}] rad')
-        return self.tick(t)
+        self._check_timeouts(t)
+        if self.mode is Mode.ACTIVE and self._faults == 0 and \
+                (self._in_wall() or self._wall_in_use):
+            self._send_limited(t)
+            return self._output(torque_frame=True)
+        return self._output()
 
     def on_device_status(self, t: float, enabled: bool, fault_bits: int,
                          description: str = '', host_timeout: bool = False) -> TorqueOutput:
@@ -387,12 +570,15 @@ class SafetySupervisor:
         self._sent_torque = 0.0
         self._sent_t = t
         self._command_t = None
+        self._stall = None
+        self._stall_onsets.clear()
         return True, ('armed: the motor is enabled with the first fresh torque command'
                       + (f' (cleared faults: {cleared})' if cleared else ''))
 
     def request_disable(self, t: float) -> TorqueOutput:
         """Disable request: the safe state without a fault (mode ``DISABLED``)."""
         self.mode = Mode.DISABLED
+        self._stall = None
         self._sent_torque = 0.0
         self._sent_t = t
         return self.tick(t)
