@@ -14,6 +14,7 @@ from emg_ankle_control import bagio
 from emg_ankle_control.cli import bag_play, bag_record, make_bags
 from emg_ankle_control.synthetic import generate_trial
 from emg_ankle_control.trial_io import read_opensim
+from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / 'bags'
@@ -154,7 +155,7 @@ def test_synthetic_bag_holds_the_generator_output():
 
 
 def test_walking_bag_is_the_real_trial():
-    source = read_opensim(make_bags.WALKING_SOURCE)
+    source = read_opensim(REAL_WALKING)
     trial = bagio.read_trial(BAGS / 'walking_subject06')
     assert trial.is_envelope and not trial.synthetic and trial.task == 'walking'
     assert trial.sample_rate == pytest.approx(100.0)
@@ -164,7 +165,7 @@ def test_walking_bag_is_the_real_trial():
                                    atol=1e-12)
     for name in ('LICENSE', 'SOURCE.md'):
         assert (BAGS / 'walking_subject06' / name).read_bytes() == \
-            (make_bags.WALKING_SOURCE / name).read_bytes()
+            (REAL_WALKING / name).read_bytes()
 
 
 def test_task_argument_and_a_bag_without_custom_data(tmp_path):

@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 from emg_ankle_control.cli import predict
 from emg_ankle_control.trial_io import MIN_SAMPLES, TrialError, load_trial
 from fuzz_mutations import assert_one_line_naming, damaged
+from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
-WALKING = ROOT.parent / 'shared' / 'data' / 'ceinms-rt-subject06-walk36'
 PARAMS = ROOT / 'config' / 'msk_params.yaml'
 OPENSIM_FILES = ('emgFilt.sto', 'ik.sto', 'id.sto', 'XLD.mot')
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -45,7 +45,7 @@ def _opensim_head(path: Path, rows: int = 40) -> bytes:
 
 
 CSV_BASE = _csv_bytes()
-OPENSIM_BASE = {name: _opensim_head(WALKING / name) for name in OPENSIM_FILES}
+OPENSIM_BASE = {name: _opensim_head(REAL_WALKING / name) for name in OPENSIM_FILES}
 
 
 def _check_trial(trial) -> None:
