@@ -1,6 +1,21 @@
+import os
+
 from setuptools import find_packages, setup
 
 package_name = 'emg_ankle_control'
+
+
+def share_tree(top):
+    """data_files entries installing every file under ``top`` into share/<package>/<top>.
+
+    ``config``, ``bags`` and ``data`` here are symlinks to the checkout's top-level directories
+    (data_files must be relative to this directory); the tools find them installed through
+    ``emg_ankle_control.resources``.
+    """
+    return [(os.path.join('share', package_name, directory),
+             sorted(os.path.join(directory, name) for name in files))
+            for directory, _, files in sorted(os.walk(top)) if files]
+
 
 setup(
     name=package_name,
@@ -9,6 +24,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        *share_tree('config'), *share_tree('bags'), *share_tree('data'),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
-from emg_ankle_control import bagio
+from emg_ankle_control import bagio, resources
 from emg_ankle_control.cli import bag_play, bag_record, make_bags
 from emg_ankle_control.synthetic import generate_trial
 from emg_ankle_control.trial_io import read_opensim
@@ -19,7 +19,8 @@ from rosgraph import REAL_WALKING
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / 'bags'
 SYNTHETIC = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated', 'mvc_calibration')
-PROJECT_TYPES = sorted(f'emg_ankle_msgs/msg/{p.stem}' for p in bagio.msg_directory().glob('*.msg'))
+PROJECT_TYPES = sorted(f'emg_ankle_msgs/msg/{p.stem}'
+                       for p in resources.messages_dir().glob('*.msg'))
 
 
 def sample_message(msgtype: str, k: int):
@@ -63,7 +64,7 @@ def assert_same(a, b):
 
 def test_project_types_hash_like_rosidl():
     """The RIHS01 hashes of the registered types equal those of the built interface package."""
-    directory = bagio.msg_directory()
+    directory = resources.messages_dir()
     for msgtype in PROJECT_TYPES:
         name = msgtype.rsplit('/', 1)[1]
         described = json.loads((directory / f'{name}.json').read_text())

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from emg_ankle_control.cli import predict
-from rosgraph import REAL_WALKING
+from rosgraph import INSTALL, REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = str(REAL_WALKING)
-EXECUTABLE = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control' / 'predict'
+EXECUTABLE = INSTALL / 'emg_ankle_control' / 'lib' / 'emg_ankle_control' / 'predict'
 PARAMS = str(ROOT / 'config' / 'msk_params.yaml')
 
 
@@ -73,19 +73,31 @@ def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert "error: " in capsys.readouterr().err
 
 
-def test_params_default_needs_the_root(tmp_path, monkeypatch, capsys):
-    monkeypatch.delenv('EMG_ANKLE_ROOT', raising=False)
-    assert predict.main([WALK, '-o', str(tmp_path / 'o.csv')]) == 2
-    assert 'EMG_ANKLE_ROOT is not set' in capsys.readouterr().err
+def test_params_default_is_the_packages_config(tmp_path, monkeypatch, capsys):
+    """Without --params: config/msk_params.yaml of $EMG_ANKLE_ROOT, else of the installed
+    package (its share directory on AMENT_PREFIX_PATH); neither: one line saying how to give it."""
+    assert predict.main([WALK, '--params', PARAMS, '-o', str(tmp_path / 'given.csv')]) == 0
+    given = (tmp_path / 'given.csv').read_bytes()
     monkeypatch.setenv('EMG_ANKLE_ROOT', str(ROOT))
-    assert predict.main([WALK, '-o', str(tmp_path / 'o.csv')]) == 0
+    assert predict.main([WALK, '-o', str(tmp_path / 'root.csv')]) == 0
+    assert (tmp_path / 'root.csv').read_bytes() == given
+    monkeypatch.delenv('EMG_ANKLE_ROOT')
+    assert predict.main([WALK, '-o', str(tmp_path / 'share.csv')]) == 0
+    assert (tmp_path / 'share.csv').read_bytes() == given
+    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
+    assert predict.main([WALK, '-o', str(tmp_path / 'none.csv')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('error: ') and err.count('\n') == 1
+    assert 'EMG_ANKLE_ROOT is not set' in err and 'AMENT_PREFIX_PATH' in err
 
 
 @pytest.mark.timeout(60)
 def test_installed_executable(tmp_path):
+    """The installed ``predict`` from another directory, without $EMG_ANKLE_ROOT: its default
+    parameters come from the package's share directory."""
     out = tmp_path / 'walk.csv'
-    env = {**os.environ, 'EMG_ANKLE_ROOT': str(ROOT)}
-    done = subprocess.run([str(EXECUTABLE), WALK, '--output', str(out)], env=env,
+    env = {key: value for key, value in os.environ.items() if key != 'EMG_ANKLE_ROOT'}
+    done = subprocess.run([str(EXECUTABLE), WALK, '--output', str(out)], env=env, cwd=tmp_path,
                           capture_output=True, text=True, timeout=50)
     assert done.returncode == 0, done.stderr
     assert len(read(out)) == 6097

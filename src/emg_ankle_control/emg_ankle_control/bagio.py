@@ -14,7 +14,6 @@ Bag-level facts of our own (task, synthetic flag, provenance) live in ``custom_d
 from __future__ import annotations
 
 import heapq
-import os
 import shutil
 import struct
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
 from emg_ankle_control.mcap_storage import DurableWriter
+from emg_ankle_control.resources import MESSAGES_PACKAGE, messages_dir
 from emg_ankle_control.topics import (ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
                                       TOPIC_INTACT_GRF, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG)
 from emg_ankle_control.trial import Trial
@@ -47,7 +47,6 @@ KEY_SYNTHETIC = 'emg_ankle.synthetic'
 KEY_PROVENANCE = 'emg_ankle.provenance'
 
 ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
-MESSAGES_PACKAGE = 'emg_ankle_msgs'
 # Default start of the bags made by make_bags (2023-11-14T22:13:20Z): a fixed epoch keeps them
 # byte-for-byte reproducible.
 DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
@@ -64,30 +63,11 @@ class BagError(ValueError):
 
 
 # -- types ---------------------------------------------------------------------------------------
-def msg_directory() -> Path:
-    """Directory of the ``emg_ankle_msgs`` ``.msg`` files.
-
-    The installed share directory (``ament_index_python``), else ``src/emg_ankle_msgs/msg`` under
-    ``$EMG_ANKLE_ROOT`` (or this source tree).
-    """
-    try:
-        from ament_index_python.packages import (PackageNotFoundError,
-                                                 get_package_share_directory)
-        try:
-            return Path(get_package_share_directory(MESSAGES_PACKAGE)) / 'msg'
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    root = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[3]))
-    return root / 'src' / MESSAGES_PACKAGE / 'msg'
-
-
 @lru_cache(maxsize=1)
 def typestore() -> Typestore:
     """The ROS 2 Jazzy typestore with every ``emg_ankle_msgs`` message registered."""
     store = get_typestore(Stores.ROS2_JAZZY)
-    directory = msg_directory()
+    directory = messages_dir()
     files = sorted(directory.glob('*.msg'))
     if not files:
         raise BagError(f'no {MESSAGES_PACKAGE} .msg files in {directory}: build the workspace '

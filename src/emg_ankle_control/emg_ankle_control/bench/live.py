@@ -40,11 +40,10 @@ import numpy as np
 import psutil
 import yaml
 
+from .. import resources
 from ..nodes.common import STREAM_QOS, stamp_to_nanoseconds
 from .figures import Figure
 
-ROOT = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[4]))
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 #: The graph's control processes (the CPU target counts these) and the simulated hardware.
 GRAPH_NODES = ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node')
 HARDWARE = ('vsem_sim_node', 'can_loopback_server')
@@ -342,7 +341,7 @@ def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
     (A ``--set`` of these does not take effect: start_graph.sh passes it as ``-p``, which loses
     against the node's own section of graph.yaml when msk_params.yaml's ``/**`` comes first.)
     """
-    graph = yaml.safe_load((ROOT / 'config' / 'graph.yaml').read_text())
+    graph = yaml.safe_load((resources.config_dir() / 'graph.yaml').read_text())
     acquisition = graph['emg_acquisition_node']['ros__parameters']
     acquisition['sample_rate'] = float(rate)
     acquisition['samples_per_packet'] = int(samples_per_packet)
@@ -365,7 +364,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
         **BENCH_TASK,
         **BENCH_TIMEOUTS,
     }
-    command = [str(START_GRAPH), '--sim', '--graph', str(graph_file),
+    command = [str(resources.start_graph_script()), '--sim', '--graph', str(graph_file),
                '--log-dir', str(log_dir / label.replace(' ', '_'))]
     for key, value in settings.items():
         command += ['--set', f'{key}:={value}']

@@ -33,7 +33,7 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from emg_ankle_control import bagio
+from emg_ankle_control import bagio, resources
 from emg_ankle_control.cli.bag_play import load_messages
 from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS
@@ -41,13 +41,11 @@ from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.topics import TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG
 
-ROOT = Path(os.environ.get('EMG_ANKLE_ROOT', Path(__file__).resolve().parents[4]))
-DEFAULT_PARAMS = ROOT / 'config' / 'fitted_subject06.yaml'
-DEFAULT_MVC_BAG = ROOT / 'bags' / 'mvc_calibration'
-DEFAULT_BAGS = (ROOT / 'bags' / 'sit_to_stand', ROOT / 'bags' / 'standing_on_toes')
-DRIVER_CONFIG = ROOT / 'config' / 'vsem_driver.yaml'
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
-TOOLS = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control'
+#: Defaults, in resources.config_dir() and resources.bags_dir().
+DEFAULT_PARAMS = 'fitted_subject06.yaml'
+DEFAULT_MVC_BAG = 'mvc_calibration'
+DEFAULT_BAGS = ('sit_to_stand', 'standing_on_toes')
+DRIVER_CONFIG = 'vsem_driver.yaml'
 
 #: Tasks without ground contact: open loop on the intact angle, no human coupling (Fig. 3).
 OPEN_LOOP_TASKS = ('seated',)
@@ -146,15 +144,12 @@ def child_environment() -> dict:
     """The caller's environment, with :data:`DDS_DEFAULTS` where the caller set nothing."""
     env = {**DDS_DEFAULTS, **os.environ}
     env['PYTHONUNBUFFERED'] = '1'
-    env['EMG_ANKLE_ROOT'] = str(ROOT)
+    env['EMG_ANKLE_ROOT'] = str(resources.workspace_dir())
     return env
 
 
 def _tool(name: str) -> str:
-    path = TOOLS / name
-    if not path.is_file():
-        raise ClosedLoopError(f'{path} is not installed: run scripts/setup.sh')
-    return str(path)
+    return str(resources.executable(name))
 
 
 # -- preparation -------------------------------------------------------------------------------
@@ -185,7 +180,7 @@ def driver_max_torque(settings: list[str]) -> float:
     for setting in reversed(settings):
         if setting.startswith(MAX_TORQUE_SETTING):
             return float(setting[len(MAX_TORQUE_SETTING):])
-    document = yaml.safe_load(DRIVER_CONFIG.read_text())
+    document = yaml.safe_load((resources.config_dir() / DRIVER_CONFIG).read_text())
     return float(document['vsem_driver_node']['ros__parameters']['safety']['max_torque'])
 
 
@@ -282,8 +277,9 @@ def run_trial(bag: Path, task: str, label: str, params_yaml: Path, args, env: di
     try:
         print(f'closed_loop: {label}: starting the graph, {mode} (logs: {logs})', flush=True)
         graph = Child.start('start_graph.sh', [
-            str(START_GRAPH), '--sim', '--no-acquisition', '--params', str(params_yaml),
-            '--log-dir', str(logs), *graph_settings(task), *extra_settings],
+            str(resources.start_graph_script()), '--sim', '--no-acquisition',
+            '--params', str(params_yaml), '--log-dir', str(logs), *graph_settings(task),
+            *extra_settings],
             logs / 'start_graph.log', env)
         children.append(graph)
         _wait_for(graph, lambda text: 'start_graph.sh: graph up' in text,
@@ -412,12 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='closed_loop', description=__doc__.splitlines()[0])
     parser.add_argument('bags', nargs='*', type=Path, metavar='BAG',
                         help='trial bags (default: bags/sit_to_stand bags/standing_on_toes)')
-    parser.add_argument('--params', type=Path, default=DEFAULT_PARAMS,
+    parser.add_argument('--params', type=Path,
                         help='model parameters (default config/fitted_subject06.yaml)')
-    parser.add_argument('--mvc-bag', type=Path, default=DEFAULT_MVC_BAG,
+    parser.add_argument('--mvc-bag', type=Path,
                         help='raw-EMG MVC recording for the calibration (default '
                              'bags/mvc_calibration)')
-    parser.add_argument('--output', type=Path, default=ROOT / 'out' / 'closed_loop',
+    parser.add_argument('--output', type=Path, default=Path('out') / 'closed_loop',
                         help='output directory (default out/closed_loop)')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='playback speed (default 1; the simulated device runs in real time)')
@@ -463,7 +459,9 @@ def run(args) -> int:
     max_torque = driver_max_torque(args.settings)
     if args.analyse_only is not None:
         return analyse_only(args, max_torque)
-    bags = args.bags or list(DEFAULT_BAGS)
+    bags = args.bags or [resources.bags_dir() / name for name in DEFAULT_BAGS]
+    args.params = args.params or resources.config_dir() / DEFAULT_PARAMS
+    args.mvc_bag = args.mvc_bag or resources.bags_dir() / DEFAULT_MVC_BAG
     tasks = []
     for bag in bags:
         info = bagio.bag_info(bag)
@@ -472,8 +470,7 @@ def run(args) -> int:
             raise ClosedLoopError(f'{bag}: task = {task!r} is not one of {", ".join(TASKS)}: '
                                   'give --task')
         tasks.append(task)
-    if not START_GRAPH.is_file():
-        raise ClosedLoopError(f'{START_GRAPH} is missing')
+    resources.start_graph_script()   # the graph can start (else an error now, before any work)
     args.output.mkdir(parents=True, exist_ok=True)
     params_yaml, mvc = calibrated_parameters(args.params, args.mvc_bag, args.output)
     print(f'closed_loop: MVC from {args.mvc_bag}: TA {mvc[0] * 1e3:.4f} mV, GAS '

@@ -9,18 +9,15 @@ capture rate). Every synthetic bag's seed is ``--seed`` plus its index in ``SYNT
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import sys
 from pathlib import Path
 
 from emg_ankle_control.cli.common import run_command
-from emg_ankle_control import bagio, synthetic
+from emg_ankle_control import bagio, resources, synthetic
 
 WALKING_BAG = 'walking_subject06'
-# the real trial beside the project (../shared/data/...); EMG_ANKLE_ROOT is set by scripts/env.sh
-WALKING_SOURCE = (Path(os.environ.get('EMG_ANKLE_ROOT', '.')).resolve().parent / 'shared' / 'data'
-                  / 'ceinms-rt-subject06-walk36')
+WALKING_SOURCE = 'ceinms-rt-subject06-walk36'   # the real trial, in resources.data_dir()
 WALKING_ATTRIBUTION = ('LICENSE', 'SOURCE.md')
 SYNTHETIC_BAGS = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated',
                   synthetic.MVC_TASK)
@@ -72,8 +69,11 @@ def make_synthetic_bag(output: Path, name: str, seed: int, sample_rate: float,
 
 
 def make_bags(output: Path, names: list[str], seed: int, sample_rate: float,
-              mains_frequency: float, walking_source: Path) -> int:
-    """Write the bags ``names`` into ``output``; print one line per bag. Returns 0."""
+              mains_frequency: float, walking_source: Path | None) -> int:
+    """Write the bags ``names`` into ``output``; print one line per bag. Returns 0.
+
+    ``walking_source`` None: the real trial of the package's data (``resources.data_dir()``).
+    """
     output.mkdir(parents=True, exist_ok=True)
     for name in names:
         if (output / name).exists():
@@ -81,7 +81,8 @@ def make_bags(output: Path, names: list[str], seed: int, sample_rate: float,
                                  'first)')
     for name in names:
         if name == WALKING_BAG:
-            counts = make_walking_bag(output, walking_source)
+            counts = make_walking_bag(output, walking_source or
+                                      resources.data_dir() / WALKING_SOURCE)
         else:
             counts = make_synthetic_bag(output, name, seed + SYNTHETIC_BAGS.index(name),
                                         sample_rate, mains_frequency)
@@ -102,8 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='raw EMG sample rate of the synthetic bags, Hz (default %(default)g)')
     parser.add_argument('--mains-frequency', type=float, choices=(50.0, 60.0), default=50.0,
                         help='mains interference frequency, Hz (default %(default)g)')
-    parser.add_argument('--walking-source', type=Path, default=WALKING_SOURCE,
-                        help='directory of the real walking trial (default %(default)s)')
+    parser.add_argument('--walking-source', type=Path,
+                        help=f'directory of the real walking trial (default data/{WALKING_SOURCE}'
+                             f' of ${resources.ROOT_ENV} or of the installed package)')
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
 

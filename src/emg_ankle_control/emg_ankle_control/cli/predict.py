@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from .. import resources
 from .common import run_command
 from ..model import MskParameters, load_yaml, predict_batch
 from ..model.msk import MskResult, MuscleState
@@ -26,16 +26,7 @@ from ..model.parameters import MUSCLES
 from ..trial import Trial
 from ..trial_io import load_trial, parse_columns
 
-ROOT_ENV = 'EMG_ANKLE_ROOT'
-DEFAULT_PARAMS = Path('config') / 'msk_params.yaml'
-
-
-def default_params_path() -> Path:
-    """``$EMG_ANKLE_ROOT/config/msk_params.yaml``, or ValueError when the variable is unset."""
-    root = os.environ.get(ROOT_ENV)
-    if not root:
-        raise ValueError(f'--params not given and {ROOT_ENV} is not set (source scripts/env.sh)')
-    return Path(root) / DEFAULT_PARAMS
+DEFAULT_PARAMS = 'msk_params.yaml'   # in resources.config_dir()
 
 
 def prediction_table(trial: Trial, result: MskResult) -> dict[str, np.ndarray]:
@@ -81,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('input', type=Path, help='CSV, OpenSim .sto/.mot file or directory, or '
                         'rosbag2 bag')
     parser.add_argument('--params', type=Path, help='ROS 2 parameter YAML (default: '
-                        f'${ROOT_ENV}/{DEFAULT_PARAMS})')
+                        f'config/{DEFAULT_PARAMS} of ${resources.ROOT_ENV} or of the installed '
+                        'package)')
     parser.add_argument('--output', '-o', type=Path, required=True, help='output CSV file')
     kind = parser.add_mutually_exclusive_group()
     kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
@@ -97,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and run :func:`predict`; on bad input print ``error: ...``, return 2."""
     def command(args) -> int:
-        params = args.params if args.params is not None else default_params_path()
+        params = args.params or resources.config_dir() / DEFAULT_PARAMS
         return predict(args.input, params, args.output, envelope=args.envelope,
                        columns=parse_columns(args.columns) or None)
     return run_command(build_parser(), command, argv)

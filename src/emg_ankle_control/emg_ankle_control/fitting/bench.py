@@ -15,22 +15,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
+from .. import resources
 from ..evaluation.windows import fraction_ranges, window_slice
 from ..model.parameters import FIT_PARAMETERS, MskParameters
 from .objective import TorqueObjective
 from .search import DEFAULT_METHOD, minimise
 
-#: The real treadmill walking trial (OpenSim files; see its SOURCE.md); EMG_ANKLE_REAL_TRIAL
-#: overrides the location.
-REAL_TRIAL = Path(os.environ.get('EMG_ANKLE_REAL_TRIAL',
-                                 '/work/shared/data/ceinms-rt-subject06-walk36'))
+#: The real treadmill walking trial (OpenSim files; see its SOURCE.md), in resources.data_dir().
+REAL_TRIAL = 'ceinms-rt-subject06-walk36'
 TRAIN_FRACTION = 0.6
 WITHIN = 0.01
 
@@ -63,7 +60,7 @@ def _to_reach(trace: list[tuple[int, float, float]], target: float) -> tuple[flo
 def load_real_trial():
     """The real walking trial as a Trial (``trial_io.load_trial`` of the OpenSim directory)."""
     from ..trial_io import load_trial
-    return load_trial(REAL_TRIAL)
+    return load_trial(resources.data_dir() / REAL_TRIAL)
 
 
 def cost_per_sample(objective: TorqueObjective, repeats: int = 200) -> float:
