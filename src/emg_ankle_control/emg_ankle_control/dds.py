@@ -19,6 +19,8 @@ import os
 from pathlib import Path
 from typing import Mapping
 
+from . import resources
+
 PROFILE_FILE_NAME = 'fastdds_loopback.xml'
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
@@ -28,15 +30,15 @@ class DdsEnvironmentError(RuntimeError):
 
 
 def default_profile(root: Path | None = None) -> Path:
-    """``config/fastdds_loopback.xml`` of the project (``root``, else ``EMG_ANKLE_ROOT``)."""
-    if root is None:
-        if 'EMG_ANKLE_ROOT' not in os.environ:
-            raise DdsEnvironmentError(
-                'EMG_ANKLE_ROOT is not set, so config/fastdds_loopback.xml cannot be found: '
-                'source scripts/env.sh first (refusing to start ROS processes without the '
-                'loopback-only DDS profile)')
-        root = Path(os.environ['EMG_ANKLE_ROOT'])
-    return Path(root) / 'config' / PROFILE_FILE_NAME
+    """``config/fastdds_loopback.xml`` of a checkout ``root``, else of the installed package
+    (:func:`emg_ankle_control.resources.config_dir`)."""
+    if root is not None:
+        return Path(root) / 'config' / PROFILE_FILE_NAME
+    try:
+        return resources.config_dir() / PROFILE_FILE_NAME
+    except resources.ResourceError as error:
+        raise DdsEnvironmentError(f'{error} (refusing to start ROS processes without the '
+                                  f'loopback-only DDS profile)') from None
 
 
 def with_profile(base: Mapping[str, str], profile: Path) -> dict[str, str]:
