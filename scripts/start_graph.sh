@@ -8,9 +8,13 @@
 # Usage: scripts/start_graph.sh [--sim] [--no-acquisition] [--params FILE] [--graph FILE]
 #                               [--driver FILE] [--sim-config FILE] [--log-dir DIR]
 #                               [--set NODE:NAME:=VALUE ...]
-#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (can0)
+#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (can0),
+#                     worn by the simulated person (config/vsem_sim_weight_bearing.yaml)
+#   --free-foot       with --sim: nobody wears it (no human coupling: the foot hangs free)
 #   --no-acquisition  no acquisition node: EMG comes from `bag_play` / `ros2 bag play`
-#   --params FILE     model parameters (default config/msk_params.yaml), read by activation and MSK
+#   --params FILE     model parameters, read by activation and MSK (default config/msk_params.yaml;
+#                     with --sim and the acquisition node: config/msk_params_synthetic_subject.yaml,
+#                     Table I with the MVC of the synthetic EMG the acquisition plays)
 #   --graph FILE      node settings (default config/graph.yaml)
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
 #                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
@@ -20,17 +24,19 @@ ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck source=env.sh
 source "$ROOT/scripts/env.sh" || exit 1
 
-SIM=0 ACQUISITION=1
-PARAMS=$ROOT/config/msk_params.yaml
+SIM=0 ACQUISITION=1 FREE_FOOT=0
+PARAMS=
 GRAPH=$ROOT/config/graph.yaml
 DRIVER=$ROOT/config/vsem_driver.yaml
 SIM_CONFIG=$ROOT/config/vsem_sim.yaml
+WEIGHT_BEARING=$ROOT/config/vsem_sim_weight_bearing.yaml
 PROTOCOL=$ROOT/config/vsem_protocol.yaml
 LOG_DIR=$ROOT/log/graph
 EXTRA=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --sim) SIM=1 ;;
+    --free-foot) FREE_FOOT=1 ;;
     --no-acquisition) ACQUISITION=0 ;;
     --params) PARAMS=$2; shift ;;
     --graph) GRAPH=$2; shift ;;
@@ -38,12 +44,16 @@ while [ $# -gt 0 ]; do
     --sim-config) SIM_CONFIG=$2; shift ;;
     --log-dir) LOG_DIR=$2; shift ;;
     --set) EXTRA+=("$2"); shift ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "start_graph.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
 done
-for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL"; do
+if [ -z "$PARAMS" ]; then
+  PARAMS=$ROOT/config/msk_params.yaml
+  [ $SIM -eq 1 ] && [ $ACQUISITION -eq 1 ] && PARAMS=$ROOT/config/msk_params_synthetic_subject.yaml
+fi
+for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "$WEIGHT_BEARING"; do
   [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
 done
 mkdir -p "$LOG_DIR"
@@ -125,8 +135,10 @@ write_overlay || exit 2
 if [ $SIM -eq 1 ]; then
   start can_bus vsem_driver can_loopback_server --host 127.0.0.1 --port "$CAN_PORT"
   sleep 1
+  COUPLING=()
+  [ $FREE_FOOT -eq 0 ] && COUPLING=(--params-file "$WEIGHT_BEARING")
   start vsem_sim_node vsem_driver vsem_sim_node --ros-args --params-file "$SIM_CONFIG" \
-    --params-file "$OVERLAY"
+    "${COUPLING[@]}" --params-file "$OVERLAY"
   NODES+=(vsem_sim_node)
 fi
 start vsem_driver_node vsem_driver vsem_driver_node --ros-args --params-file "$DRIVER" \

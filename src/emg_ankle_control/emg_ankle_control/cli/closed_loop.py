@@ -10,7 +10,7 @@ of every graph topic into ``DIR/<trial>/recording``, ``bag_play`` of the trial (
 graph's subscribers), then recorder and graph stopped with SIGINT (and killed if they do not
 stop, also on errors and Ctrl-C), and the recording analysed with
 ``evaluation.closed_loop.analyse_recording``. Weight-bearing tasks run the closed loop (msk_node
-``angle_source=prosthesis``, the simulator's human coupling ``HUMAN_COUPLING``); the seated task
+``angle_source=prosthesis``, the simulator's human coupling of ``config/vsem_sim_weight_bearing.yaml``); the seated task
 runs open loop (``angle_source=intact``, no coupling; paper Fig. 3). The raw-EMG trials are
 normalised with MVC values calibrated offline from ``--mvc-bag`` (``model.emg.mvc_from_recording``,
 the function the activation node's ``~/calibrate_mvc`` service runs), written with the model
@@ -49,11 +49,21 @@ DRIVER_CONFIG = 'vsem_driver.yaml'
 
 #: Tasks without ground contact: open loop on the intact angle, no human coupling (Fig. 3).
 OPEN_LOOP_TASKS = ('seated',)
-#: The simulator's human coupling in the weight-bearing tasks (vsem_sim_node parameters,
-#: docs/simulator.md): the intact torque loads the prosthesis (s = 1) and the user steers it
-#: toward the intact posture through socket and ground (K_h, B_h); docs/closed_loop.md.
-HUMAN_COUPLING = {'human_load_scale': 1.0, 'human_coupling_stiffness': 300.0,
-                  'human_coupling_damping': 5.0}
+#: The simulator's human coupling in the weight-bearing tasks (vsem_sim_node parameters of
+#: config/vsem_sim_weight_bearing.yaml, which start_graph.sh --sim passes; docs/simulator.md):
+#: the intact torque loads the prosthesis (s = 1) and the user steers it toward the intact
+#: posture through socket and ground (K_h, B_h); docs/closed_loop.md.
+def human_coupling() -> dict:
+    return yaml.safe_load((resources.config_dir() / 'vsem_sim_weight_bearing.yaml')
+                          .read_text())['vsem_sim_node']['ros__parameters']
+
+
+
+#: Gain on the model torque in the open-loop seated task (msk_node ``torque_scale``): the
+#: walking-fitted model asks the free foot for up to 51 N*m there, beyond what the virtual wall
+#: of the driver holds on a free foot (about 30 N*m, docs/safety.md), so the foot would reach
+#: the range-of-motion limit; 0.3 keeps the largest command near 15 N*m (docs/closed_loop.md).
+OPEN_LOOP_TORQUE_SCALE = 0.3
 #: Every topic of the graph, recorded (types given: subscribed before the first message).
 RECORDED_TOPICS = {
     '/emg/raw': 'emg_ankle_msgs/msg/EmgSamples',
@@ -182,9 +192,13 @@ def driver_max_torque(settings: list[str]) -> float:
 def graph_settings(task: str) -> list[str]:
     """``--set`` arguments of start_graph.sh for the task: closed or open loop, coupling."""
     if task in OPEN_LOOP_TASKS:
-        return ['--set', 'msk_node:angle_source:=intact']
-    settings = ['--set', 'msk_node:angle_source:=prosthesis']
-    for name, value in HUMAN_COUPLING.items():
+        settings = ['--set', 'msk_node:angle_source:=intact',
+                    '--set', f'msk_node:torque_scale:={OPEN_LOOP_TORQUE_SCALE!r}']
+        coupling = dict.fromkeys(human_coupling(), 0.0)   # the foot hangs free
+    else:
+        settings = ['--set', 'msk_node:angle_source:=prosthesis']
+        coupling = human_coupling()
+    for name, value in coupling.items():
         settings += ['--set', f'vsem_sim_node:{name}:={value!r}']
     return settings
 
@@ -480,7 +494,7 @@ def run(args) -> int:
         evaluations.append(analysis.analyse_recording(trial.recording, task,
                                                       max_torque=max_torque, name=bag.name))
         runs.append(trial)
-    coupling = ', '.join(f'{k} {v:g}' for k, v in HUMAN_COUPLING.items())
+    coupling = ', '.join(f'{k} {v:g}' for k, v in human_coupling().items())
     header = [f'Parameters: `{args.params}` with MVC TA {mvc[0] * 1e3:.4f} mV, GAS '
               f'{mvc[1] * 1e3:.4f} mV from `{args.mvc_bag}` (`{params_yaml}`)',
               f'Playback rate {args.rate:g}, duration {args.duration or "whole bag"}; '

@@ -42,6 +42,9 @@ NODE_DEFAULTS = {
     'angle_source': 'prosthesis',
     'angle_sync': 'latest',
     'max_angle_age': 0.05,  # s
+    # gain on the model's torque before it is commanded, [0, 1] (1: the model as fitted); the
+    # open-loop seated task uses less (docs/closed_loop.md). Run-time settable.
+    'torque_scale': 1.0,
     # command authentication (docs/security.md): the key shared with vsem_driver_node, mode
     # 0600; commands are signed (HMAC-SHA256 in header.frame_id). '' = unsigned.
     'command_key_file': '',
@@ -95,6 +98,10 @@ class MskNode(Node):
         age = values.get('max_angle_age', 0.05)
         if not isinstance(age, (int, float)) or not 0 < age <= 1.0:
             return f'max_angle_age = {age} s is outside (0, 1] s'
+        scale = values.get('torque_scale', 1.0)
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) \
+                or not 0.0 <= scale <= 1.0:
+            return f'torque_scale = {scale} is outside [0, 1]'
         return ''
 
     def _check_node_parameters(self, changes) -> str:
@@ -179,7 +186,7 @@ class MskNode(Node):
             return
         sample = self.model.evaluate(msg.activation_dorsiflexor[-1],
                                      msg.activation_plantarflexor[-1], angle, velocity)
-        torque = float(sample.torque)
+        torque = float(sample.torque) * self.settings['torque_scale']
         if not np.isfinite(torque):
             self.health.count('nonfinite_torque_withheld')
             self.health.set(DiagnosticStatus.ERROR, 'model torque is not finite: withheld')
