@@ -93,12 +93,16 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
 
 def test_transport_stall_benchmark_measures_both_transports(monkeypatch):
     """The publish()-stall benchmark (docs/benchmarks.md) runs real publisher and subscriber
-    processes for both transports and reports a duration for every run."""
+    processes for both transport settings and reports a duration for every run; only the
+    LOCALHOST setting maps Fast DDS's shared memory, the project's profile does not."""
     from emg_ankle_control.bench import transport
     monkeypatch.setenv('EMG_ANKLE_BENCH_DOMAIN', str(next_domain_id()))
     lines = []
-    results = transport.run(['DEFAULT', 'UDPv4'], runs=1, seconds=3.0, progress=lines.append)
-    assert set(results) == {'DEFAULT', 'UDPv4'} and len(lines) == 2
+    results = transport.run(['localhost', 'profile'], runs=1, seconds=3.0,
+                            progress=lines.append)
+    assert set(results) == {'localhost', 'profile'} and len(lines) == 2
+    assert results['localhost'][0]['shared_memory'] is True
+    assert results['profile'][0]['shared_memory'] is False
     for (run,) in results.values():
         assert run['publishes'] > 500 and run['subscriber_stops'] >= 1
         assert 0 < run['p999_ms'] <= run['max_ms']

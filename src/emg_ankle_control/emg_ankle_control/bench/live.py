@@ -68,6 +68,7 @@ BENCH_TIMEOUTS = {'vsem_driver_node:command_publisher_grace': '5.0',
                   'vsem_driver_node:safety.command_timeout': '1.0',
                   'vsem_driver_node:safety.device_heartbeat_timeout': '1.0',
                   'vsem_driver_node:safety.state_timeout': '1.0',
+                  'vsem_driver_node:safety.ride_through_max_stall': '5.0',
                   'vsem_sim_node:host_heartbeat_timeout': '1.0'}
 WARMUP_S = 3.0
 DRAIN_S = 2.0
