@@ -51,8 +51,10 @@ def record_time(case: str, seconds: float, bound: float) -> None:
 
 
 def controller_args(*extra: str) -> tuple[str, ...]:
-    return ('--ros-args', '--params-file', str(CONFIG / 'msk_params.yaml'), '--params-file',
-            str(CONFIG / 'graph.yaml'), *extra)
+    """The controller nodes' arguments: the synthetic subject's model parameters (Table I with
+    the MVC of the synthetic EMG the acquisition plays) and config/graph.yaml."""
+    return ('--ros-args', '--params-file', str(CONFIG / 'msk_params_synthetic_subject.yaml'),
+            '--params-file', str(CONFIG / 'graph.yaml'), *extra)
 
 
 class ClosedLoop:
@@ -74,9 +76,14 @@ class ClosedLoop:
                                  lambda m: self.diagnostics.append((time.monotonic(), m)), 1000)
         graph.start('emg_ankle_control', 'msk_node', *controller_args(*msk_args))
         graph.start('emg_ankle_control', 'activation_node', *controller_args())
-        # sit-to-stand: the angles of the task stay inside the driver's range of motion
+        # sit-to-stand: the angles of the task stay inside the driver's range of motion. A
+        # node-specific file, passed last: a plain -p is a wildcard that graph.yaml's
+        # emg_acquisition_node section (standing_on_toes) would beat.
+        task = graph.log_dir / 'acquisition_task.yaml'
+        task.write_text(yaml.safe_dump({'emg_acquisition_node': {'ros__parameters': {
+            'synthetic_task': 'sit_to_stand'}}}))
         graph.start('emg_ankle_control', 'emg_acquisition_node',
-                    *controller_args('-p', 'synthetic_task:=sit_to_stand'))
+                    *controller_args('--params-file', str(task)))
         vsem.check = None
         self.wait_running()
 

@@ -150,7 +150,9 @@ class VsemSimNode(Node):
         self._injected_bits = bits or 0
         self._switch_off = threading.Event()   # inject_fault motor_off, for the device thread
         self._external_torque = 0.0
-        self._intact: IntactJoint | None = None
+        # the user stands still in the neutral posture until the first /intact/joint_states:
+        # a worn prosthesis is held by its user from the start (human coupling on), not free
+        self._intact = IntactJoint(0.0, 0.0, 0.0)
         # device state, owned by the device thread
         self._enabled = False
         self._reference = 0.0
