@@ -23,8 +23,8 @@ PROBE_QOS = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
 INSTALL = Path(os.environ.get('EMG_ANKLE_INSTALL', ROOT / 'install'))
 CONFIG = ROOT / 'config'
-# The real walking trial: shared/ lies beside the project's root (also in CI's fresh clone).
-REAL_WALKING = ROOT.parent / 'shared' / 'data' / 'ceinms-rt-subject06-walk36'
+# The real walking trial, in the repository (data/ceinms-rt-subject06-walk36/SOURCE.md).
+REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
 
 # Domain ids 1..100 (Fast DDS ports stay valid there); a run-wide base from scripts/test.sh keeps
 # concurrent test runs apart, the counter keeps the tests of one run apart.
