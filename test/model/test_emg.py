@@ -36,6 +36,26 @@ def test_packets_equal_one_pass():
     assert np.allclose(np.hstack(parts), whole, rtol=1e-9, atol=1e-15)
 
 
+def test_lumped_channels_sum_electrode_envelopes_packet_by_packet():
+    rng = np.random.default_rng(6)
+    raw = rng.normal(0.0, 1e-3, (3, 20000)) * (1 + np.sin(np.arange(20000) / 250.0))
+    params = replace(MskParameters.default(), **{'emg.mvc_plantarflexor': 0.5})
+    mixing = np.array([[1.0, 0.0, 0.0], [0.0, 0.4, 0.6]])
+    whole = emg.EmgProcessor(params, FS, mixing).process(raw)
+    unit = emg.unit_mvc(params)
+    first = emg.EmgProcessor(unit, FS).process(raw[:2])
+    third = emg.EmgProcessor(unit, FS).process(raw[[2, 2]])[0]
+    np.testing.assert_allclose(whole[0], first[0], rtol=1e-12)
+    np.testing.assert_allclose(whole[1], (0.4 * first[1] + 0.6 * third) / 0.5, rtol=1e-12)
+    processor = emg.EmgProcessor(params, FS, mixing)
+    parts = [processor.process(chunk) for chunk in np.array_split(raw, 37, axis=1)]
+    np.testing.assert_allclose(np.hstack(parts), whole, rtol=1e-9, atol=1e-15)
+    with pytest.raises(ValueError, match=r'raw must have shape \(3, n\)'):
+        emg.EmgProcessor(params, FS, mixing).process(raw[:2])
+    with pytest.raises(ValueError, match='mixing must be'):
+        emg.EmgProcessor(params, FS, np.array([[1.0, -1.0], [0.0, 1.0]]))
+
+
 def test_refuses_cutoff_above_nyquist_and_bad_shapes():
     with pytest.raises(ParameterError, match='emg.highpass_cutoff = 40 Hz must be below the '
                        'Nyquist frequency 30 Hz'):

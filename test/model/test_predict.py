@@ -63,7 +63,7 @@ def test_raw_emg_csv(tmp_path):
 def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     path = tmp_path / 'bad.csv'
     path.write_text('time,emg_ta,emg_gas,ankle_angle\n' + ''.join(
-        f'{k / 100},0.1,0.1,{20.0 if k == 3 else 0.0}\n' for k in range(20)))
+        f'{k / 1000},0.1,0.1,{20.0 if k == 3 else 0.0}\n' for k in range(20)))
     assert predict.main([str(path), '--params', PARAMS, '-o', str(tmp_path / 'o.csv')]) == 2
     err = capsys.readouterr().err
     assert err.startswith('error: ') and err.count('\n') == 1 and 'line 5' in err

@@ -10,7 +10,7 @@ from rosgraph import REAL_WALKING
 WALK = REAL_WALKING
 
 
-def write_csv(path, n=50, fs=100.0, **overrides):
+def write_csv(path, n=50, fs=1000.0, **overrides):
     columns = {'time': np.arange(n) / fs, 'emg_ta': np.full(n, 0.1), 'emg_gas': np.full(n, 0.2),
                'ankle_angle': np.linspace(-0.2, 0.2, n), 'ankle_torque': np.full(n, -5.0)}
     columns.update(overrides)
@@ -22,20 +22,21 @@ def write_csv(path, n=50, fs=100.0, **overrides):
 
 
 def test_csv_reads_columns_in_si(tmp_path):
-    trial = trial_io.read_csv(write_csv(tmp_path / 'walk.csv'), envelope=False)
-    assert trial.name == 'walk' and len(trial) == 50 and trial.sample_rate == pytest.approx(100.0)
+    trial = trial_io.load_trial(write_csv(tmp_path / 'walk.csv'), envelope=False)
+    assert trial.name == 'walk' and len(trial) == 50 and trial.sample_rate == pytest.approx(1000.0)
     assert trial.ankle_torque[0] == -5.0 and trial.grf_vertical is None
-    assert not trial.is_envelope
+    assert not trial.is_envelope and trial.channels == ('emg_ta', 'emg_gas')
+    assert trial.kinematics_rate is None
 
 
 def test_csv_column_overrides(tmp_path):
     path = write_csv(tmp_path / 'a.csv', ankle_angle=None, angle=np.zeros(50))
-    trial = trial_io.read_csv(path, envelope=True, columns={'ankle_angle': 'angle'})
+    trial = trial_io.load_trial(path, envelope=True, columns={'ankle_angle': 'angle'})
     assert np.all(trial.ankle_angle == 0.0)
 
 
 @pytest.mark.parametrize('overrides, message', [
-    ({'emg_gas': None}, "missing column 'emg_gas'"),
+    ({'emg_gas': None}, "no emg_gas column: none of emg_gas, med_gas_r in bad.csv"),
     ({'emg_ta': np.where(np.arange(50) == 7, np.nan, 0.1)}, "column 'emg_ta' line 9: nan is not "
      'a finite number'),
     ({'time': np.r_[np.arange(20), 19, np.arange(21, 50)] / 100.0},
@@ -51,7 +52,7 @@ def test_csv_column_overrides(tmp_path):
 def test_csv_errors_name_file_column_and_line(tmp_path, overrides, message):
     path = write_csv(tmp_path / 'bad.csv', **overrides)
     with pytest.raises(TrialError) as error:
-        trial_io.read_csv(path, envelope=False)
+        trial_io.load_trial(path, envelope=False)
     assert str(error.value).startswith(f'{path}: {message}')
     assert '\n' not in str(error.value)
 
@@ -72,11 +73,11 @@ def test_not_utf8_or_not_csv_names_the_file(tmp_path):
 
 def test_csv_too_short_and_not_a_number(tmp_path):
     with pytest.raises(TrialError, match='5 rows, a trial needs at least 10'):
-        trial_io.read_csv(write_csv(tmp_path / 's.csv', n=5), envelope=False)
+        trial_io.load_trial(write_csv(tmp_path / 's.csv', n=5), envelope=False)
     path = tmp_path / 'x.csv'
     path.write_text('time,emg_ta,emg_gas,ankle_angle\n0,1,2,abc\n')
     with pytest.raises(TrialError, match="column 'ankle_angle' line 2: 'abc' is not a number"):
-        trial_io.read_csv(path, envelope=False)
+        trial_io.load_trial(path, envelope=False)
 
 
 def test_real_walking_directory_is_merged_in_si():
@@ -110,19 +111,21 @@ def test_opensim_errors(tmp_path):
     t = np.arange(20) / 100.0
     opensim_file(tmp_path / 'emg.sto', 'x', ['time', 'tib_ant_r', 'med_gas_r'],
                  np.column_stack([t, t, t]))
-    with pytest.raises(TrialError, match="missing column 'ankle_angle_r' \\(in none of emg.sto\\)"):
+    with pytest.raises(TrialError, match='no ankle_angle column: none of ankle_angle, '
+                       'ankle_angle_r, RAnkleAngles in emg.sto'):
         trial_io.read_opensim(tmp_path)
+    # a stream covering less: the trial is cut to the common span, nothing extrapolated
     opensim_file(tmp_path / 'ik.mot', 'inDegrees=yes', ['time', 'ankle_angle_r'],
                  np.column_stack([t[:15], t[:15]]))
-    with pytest.raises(TrialError, match='ik.mot: time base \\(15 rows'):
-        trial_io.read_opensim(tmp_path)
+    trial = trial_io.read_opensim(tmp_path)
+    assert len(trial) == 15 and trial.time[-1] == pytest.approx(0.14)
     (tmp_path / 'plain.sto').write_text('time\t1\n')
     with pytest.raises(TrialError, match="no 'endheader' line"):
         trial_io.read_opensim(tmp_path / 'plain.sto')
 
 
 def test_load_trial_dispatch_errors(tmp_path):
-    with pytest.raises(TrialError, match='missing.csv: cannot read: No such file or directory'):
+    with pytest.raises(TrialError, match='missing.csv: no such file or directory'):
         trial_io.load_trial(tmp_path / 'missing.csv')
     with pytest.raises(TrialError, match='missing.sto: no such file or directory'):
         trial_io.load_trial(tmp_path / 'missing.sto')
@@ -132,4 +135,4 @@ def test_load_trial_dispatch_errors(tmp_path):
     with pytest.raises(TrialError, match="'emg_ta' is not field=column"):
         trial_io.parse_columns('emg_ta')
     with pytest.raises(TrialError, match="unknown trial field 'emg'"):
-        trial_io.read_csv(write_csv(tmp_path / 'a.csv'), envelope=False, columns={'emg': 'x'})
+        trial_io.load_trial(write_csv(tmp_path / 'a.csv'), envelope=False, columns={'emg': 'x'})

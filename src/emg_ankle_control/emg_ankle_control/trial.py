@@ -1,7 +1,7 @@
 """A recorded trial as the offline tools see it, in SI units and the clinical angle convention.
 
-Every reader (CSV, OpenSim ``.sto``/``.mot``, rosbag2) returns a ``Trial``; ``predict``, ``fit``
-and ``evaluate`` only see ``Trial`` objects.
+Every reader (CSV, OpenSim ``.sto``/``.mot``, C3D, rosbag2) returns a ``Trial``; ``predict``,
+``fit`` and ``evaluate`` only see ``Trial`` objects.
 """
 from __future__ import annotations
 
@@ -35,6 +35,11 @@ class Trial:
         ``walking``, ``sit_to_stand``, ``standing_on_toes``, ``squatting``, ``seated`` or None.
     synthetic : bool
         True for trials made by the project's virtual-subject generator.
+    channels : tuple of str, or None
+        What the two EMG rows were read from, e.g. ``('tib_ant_r', 'mean(med_gas_r, soleus_r)')``.
+    kinematics_rate : float or None
+        Sample rate (Hz) of the file the ankle angle came from, when it is not ``sample_rate``
+        (the angle was interpolated onto the EMG time base).
     """
 
     name: str
@@ -47,6 +52,8 @@ class Trial:
     grf_vertical: np.ndarray | None = None
     task: str | None = None
     synthetic: bool = False
+    channels: tuple[str, str] | None = None
+    kinematics_rate: float | None = None
 
     @property
     def sample_rate(self) -> float:

@@ -1,64 +1,147 @@
-"""Readers of recorded trials: CSV, OpenSim ``.sto``/``.mot`` (one file or a directory), rosbag2.
+"""Readers of recorded trials: CSV, OpenSim ``.sto``/``.mot``, C3D (a file, or a directory of
+them), rosbag2.
 
 Every reader returns a :class:`~emg_ankle_control.trial.Trial` in SI units and the clinical angle
-convention, or raises :class:`TrialError` with one line naming the file, the column and the line.
-Text files must be UTF-8; the time base must be strictly increasing and uniform, at 1 Hz to
-100 kHz (``MIN_SAMPLE_RATE``, ``model.parameters.MAX_SAMPLE_RATE``).
+convention, or raises :class:`TrialError` with one line naming the file and the problem. Text
+files must be UTF-8; every stream's time base must be strictly increasing and uniform, at 1 Hz
+to 100 kHz (``MIN_SAMPLE_RATE``, ``model.parameters.MAX_SAMPLE_RATE``).
+
+A trial's files may run on different clocks: a gait lab's EMG at 1-2 kHz, the ankle angle and the
+inverse-dynamics moment at 100-200 Hz over another time window. The trial's time base is that of
+the EMG stream. The EMG keeps its own samples, since the paper's chain (40 Hz high-pass,
+rectification, 100 ms moving average) runs at the EMG rate; every other stream is linearly
+interpolated onto the EMG sample times inside the span that all streams cover, never
+extrapolated. docs/fitting.md ("Your own data") gives the reasons for the EMG rate.
+
+Columns are found by name (:func:`default_columns`, or ``columns``); an EMG channel may be a
+combination of columns (:func:`parse_channel`: ``mean(GL_r, Sol_r)`` or ``0.7*Sol_r + 0.3*GL_r``),
+the lumped plantarflexor of the paper's single GAS channel.
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
 import io
+import re
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from .model.conventions import radians_from_degrees
-from .model.parameters import MAX_SAMPLE_RATE
+from .model.emg import EmgProcessor
+from .model.parameters import MAX_SAMPLE_RATE, MskParameters
 from .trial import Trial
 
-# Trial field -> column name of a project CSV file.
-CSV_COLUMNS = {'emg_ta': 'emg_ta', 'emg_gas': 'emg_gas', 'ankle_angle': 'ankle_angle',
-               'ankle_torque': 'ankle_torque', 'grf_vertical': 'grf_vertical'}
-# Trial field -> column of the OpenSim files of the CEINMS-RT walking data (SOURCE.md there).
-OPENSIM_COLUMNS = {'emg_ta': 'tib_ant_r', 'emg_gas': 'med_gas_r', 'ankle_angle': 'ankle_angle_r',
-                   'ankle_torque': 'ankle_angle_r_moment', 'grf_vertical': 'ground_force_vy'}
+FIELDS = ('emg_ta', 'emg_gas', 'ankle_angle', 'ankle_torque', 'grf_vertical')
+EMG_FIELDS = ('emg_ta', 'emg_gas')
 REQUIRED = ('emg_ta', 'emg_gas', 'ankle_angle')
+SIDES = ('r', 'l')
 OPENSIM_SUFFIXES = ('.sto', '.mot')
+C3D_SUFFIX = '.c3d'
+TRIAL_SUFFIXES = ('.csv', *OPENSIM_SUFFIXES, C3D_SUFFIX)
 MIN_SAMPLES = 10
-# Sample rates a trial may have, Hz (the model's upper limit).
+# Sample rates a stream may have, Hz (the model's upper limit).
 MIN_SAMPLE_RATE = 1.0
+# Raw EMG below this rate cannot carry the chain of II.B (40 Hz high-pass of a signal whose
+# power reaches 450 Hz, rectification, 100 ms envelope), Hz.
+MIN_RAW_EMG_RATE = 500.0
+# EMG negative in more than this fraction of its samples is raw (a raw signal is negative about
+# half the time; a low-passed envelope dips below 0 at most in a few undershoots).
+SIGNED_FRACTION = 0.25
 # |clinical angle| above this (rad, 143 deg) can only be degrees.
 MAX_ANGLE = 2.5
 # Sample intervals may differ from their median by this fraction (text rounding of times).
 UNIFORM_TOLERANCE = 1e-3
+# Span ends of two streams closer than this (s) are the same instant (text rounding).
+TIME_EPSILON = 1e-9
+# How a missing angle or moment is supplied from an OpenSim file: field -> (column, what file).
+OPENSIM_SUPPLY = {'ankle_angle': ('ankle_angle_{s}', 'ik.mot of inverse kinematics'),
+                  'ankle_torque': ('ankle_angle_{s}_moment', 'id.sto of inverse dynamics'),
+                  'grf_vertical': ('ground_force_vy', 'the ground reaction forces .mot')}
 
 
 class TrialError(ValueError):
     """A trial file that cannot be read as a trial; the message names file, column and line."""
 
 
-class _Table:
-    """Named numeric columns of one text file, with the file line of every row."""
+def default_columns(side: str = 'r') -> dict[str, tuple[str, ...]]:
+    """Trial field -> the column names looked for, in order, when ``columns`` names none.
 
-    def __init__(self, path: Path, names: list[str], rows: np.ndarray, first_line: int,
-                 in_degrees: bool) -> None:
-        self.path, self.names, self.rows = path, names, rows
-        self.first_line, self.in_degrees = first_line, in_degrees
+    The project's CSV names, the OpenSim names of the CEINMS-RT walking data (``tib_ant_r``, ...,
+    ``ground_force_vy`` for the right foot, ``l_ground_force_vy`` for the left), the lab header
+    ``TA_r`` and Vicon Plug-in Gait's C3D outputs (``RAnkleAngles``, ``RAnkleMoment``), for the
+    side ``'r'`` or ``'l'``. A field for which two of them are found must be named.
+    """
+    if side not in SIDES:
+        raise TrialError(f'side = {side!r} is not one of {", ".join(SIDES)}')
+    big = side.upper()
+    return {
+        'emg_ta': ('emg_ta', f'tib_ant_{side}', f'TA_{side}'),
+        'emg_gas': ('emg_gas', f'med_gas_{side}'),
+        'ankle_angle': ('ankle_angle', f'ankle_angle_{side}', f'{big}AnkleAngles'),
+        'ankle_torque': ('ankle_torque', f'ankle_angle_{side}_moment', f'{big}AnkleMoment'),
+        'grf_vertical': ('grf_vertical', 'ground_force_vy' if side == 'r' else 'l_ground_force_vy'),
+    }
+
+
+# -- streams ---------------------------------------------------------------------------------------
+class Table:
+    """Named numeric columns of one stream of one file, on the stream's own uniform time base.
+
+    ``kind`` is the format (``csv``, ``opensim``, ``c3d``: its EMG default, raw or envelope);
+    ``label`` names the stream in messages (the path, or the path and the C3D stream); rows are
+    ``first_line`` onwards in units of ``row_word`` (file lines, C3D frames); ``time`` is given
+    for streams without a time column (C3D). ``scales`` multiply a column (unit conversions);
+    ``refusals`` hold the one-line reason a column cannot be used.
+    """
+
+    def __init__(self, path: Path, names: list[str], rows: np.ndarray, *, kind: str,
+                 first_line: int = 1, row_word: str = 'line', in_degrees: bool = False,
+                 label: str | None = None, time: np.ndarray | None = None,
+                 scales: Mapping[str, float] | None = None,
+                 refusals: Mapping[str, str] | None = None) -> None:
+        self.path, self.names, self.rows, self.kind = path, names, rows, kind
+        self.first_line, self.row_word, self.in_degrees = first_line, row_word, in_degrees
+        self.label = label or str(path)
+        self._time = time
+        self.scales = dict(scales or {})
+        self.refusals = dict(refusals or {})
+
+    def where(self, index: int) -> str:
+        """``line 12`` / ``frame 12`` of row ``index``."""
+        return f'{self.row_word} {self.first_line + index}'
 
     def column(self, name: str) -> np.ndarray:
+        if name in self.refusals:
+            raise TrialError(self.refusals[name])
         values = self.rows[:, self.names.index(name)]
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
-            raise TrialError(f'{self.path}: column {name!r} line {self.first_line + bad[0]}: '
+            raise TrialError(f'{self.label}: column {name!r} {self.where(bad[0])}: '
                              f'{values[bad[0]]} is not a finite number')
-        return values
+        return values * self.scales[name] if name in self.scales else values
+
+    def time(self) -> np.ndarray:
+        """Sample times, s (checked: at least ``MIN_SAMPLES``, increasing, uniform)."""
+        if self._time is None:
+            self._time = _time_base(self)
+        return self._time
+
+    @property
+    def rate(self) -> float:
+        time = self.time()
+        return float((len(time) - 1) / (time[-1] - time[0]))
+
+    def describe(self) -> str:
+        """``path (2000 Hz, 0-30 s)``: the stream in messages."""
+        time = self.time()
+        return f'{self.label} ({self.rate:g} Hz, {time[0]:g}-{time[-1]:g} s)'
 
 
 def _parse_rows(path: Path, names: list[str], lines: list[list[str]], first_line: int,
-                in_degrees: bool = False) -> _Table:
+                kind: str, in_degrees: bool = False) -> Table:
     rows = np.empty((len(lines), len(names)))
     for index, fields in enumerate(lines):
         line = first_line + index
@@ -70,13 +153,13 @@ def _parse_rows(path: Path, names: list[str], lines: list[list[str]], first_line
             except ValueError:
                 raise TrialError(f'{path}: column {names[column]!r} line {line}: {text!r} is not '
                                  f'a number') from None
-    return _Table(path, names, rows, first_line, in_degrees)
+    return Table(path, names, rows, kind=kind, first_line=first_line, in_degrees=in_degrees)
 
 
 def _read_text(path: Path) -> str:
-    """The file as text (UTF-8), or TrialError naming the file and what is wrong."""
+    """The file as text (UTF-8, a leading byte-order mark dropped), or TrialError."""
     try:
-        return path.read_bytes().decode('utf-8')
+        return path.read_bytes().decode('utf-8-sig')
     except OSError as exc:
         raise TrialError(f'{path}: cannot read: {exc.strerror}') from None
     except UnicodeDecodeError as exc:
@@ -84,7 +167,7 @@ def _read_text(path: Path) -> str:
                          f'UTF-8 text: not a text trial file') from None
 
 
-def _read_csv_table(path: Path) -> _Table:
+def _read_csv_table(path: Path) -> Table:
     try:
         records = [r for r in csv.reader(io.StringIO(_read_text(path), newline='')) if r]
     except csv.Error as exc:
@@ -92,171 +175,380 @@ def _read_csv_table(path: Path) -> _Table:
     if not records:
         raise TrialError(f'{path}: empty file')
     names = [name.strip() for name in records[0]]
-    return _parse_rows(path, names, [[f.strip() for f in r] for r in records[1:]], 2)
+    return _parse_rows(path, names, [[f.strip() for f in r] for r in records[1:]], 2, 'csv')
 
 
-def _read_opensim_table(path: Path) -> _Table:
+def _opensim_header(lines: list[str]) -> dict[str, str]:
+    """Header keys (lower case) -> values, lower case: ``key=value`` (OpenSim) and ``key value``
+    (SIMM motion files, e.g. ``datarows 600``) lines."""
+    header = {}
+    for line in lines:
+        key, sep, value = line.partition('=')
+        if not sep:
+            key, value = (line.split(None, 1) + ['', ''])[:2]
+        if key.strip() and value.strip():
+            header[key.strip().lower()] = value.strip().lower()
+    return header
+
+
+def _read_opensim_table(path: Path) -> Table:
+    """An OpenSim storage file as OpenSim reads it: a header ending in ``endheader``, blank lines
+    skipped, the column labels, whitespace-separated rows; ``inDegrees=yes`` noted."""
     lines = _read_text(path).splitlines()
     end = next((i for i, line in enumerate(lines) if line.strip().lower() == 'endheader'), None)
-    if end is None or end + 1 >= len(lines):
+    labels = None if end is None else next(
+        (i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
+    if labels is None:
         raise TrialError(f"{path}: no 'endheader' line followed by column names (not an OpenSim "
                          f'storage file)')
-    header = {key.strip().lower(): value.strip().lower()
-              for key, _, value in (line.partition('=') for line in lines[:end]) if value}
-    names = lines[end + 1].split()
-    body = [line.split() for line in lines[end + 2:] if line.strip()]
-    return _parse_rows(path, names, body, end + 3, header.get('indegrees') == 'yes')
+    header = _opensim_header(lines[:end])
+    body = [line.split() for line in lines[labels + 1:] if line.strip()]
+    return _parse_rows(path, lines[labels].split(), body, labels + 2, 'opensim',
+                       header.get('indegrees') == 'yes')
 
 
-def _time_base(table: _Table) -> np.ndarray:
-    if 'time' not in table.names:
-        raise TrialError(f"{table.path}: missing column 'time'")
-    time = table.column('time')
+def _time_base(table: Table) -> np.ndarray:
+    name = next((n for n in table.names if n == 'time'),
+                next((n for n in table.names if n.lower() == 'time'), None))
+    if name is None:
+        shown = ', '.join(table.names[:8]) + (', ...' if len(table.names) > 8 else '')
+        raise TrialError(f"{table.label}: missing column 'time' (or 'Time'); columns: {shown}")
+    time = table.column(name)
     if time.size < MIN_SAMPLES:
-        raise TrialError(f'{table.path}: {time.size} rows, a trial needs at least {MIN_SAMPLES}')
+        raise TrialError(f'{table.label}: {time.size} rows, a trial needs at least {MIN_SAMPLES}')
     step = np.diff(time)
     bad = np.flatnonzero(step <= 0)
     if bad.size:
-        raise TrialError(f"{table.path}: column 'time' line {table.first_line + bad[0] + 1}: "
+        raise TrialError(f'{table.label}: column {name!r} {table.where(bad[0] + 1)}: '
                          f'{time[bad[0] + 1]:g} s is not after {time[bad[0]]:g} s')
     median = float(np.median(step))
-    if not MIN_SAMPLE_RATE <= 1.0 / median <= MAX_SAMPLE_RATE:
-        raise TrialError(f"{table.path}: column 'time': sample period {median:g} s is "
-                         f'{1.0 / median:g} Hz, outside [{MIN_SAMPLE_RATE:g}, '
-                         f'{MAX_SAMPLE_RATE:g}] Hz')
+    check_rate(table.label, 1.0 / median, f'column {name!r}: sample period {median:g} s is ')
     bad = np.flatnonzero(np.abs(step - median) > UNIFORM_TOLERANCE * median)
     if bad.size:
-        raise TrialError(f"{table.path}: column 'time' line {table.first_line + bad[0] + 1}: "
+        raise TrialError(f'{table.label}: column {name!r} {table.where(bad[0] + 1)}: '
                          f'step {step[bad[0]]:g} s differs from the sample period {median:g} s '
                          f'(the time base must be uniform)')
     return time
 
 
-def _angle(table: _Table, name: str) -> np.ndarray:
+def check_rate(label: str, rate: float, what: str = 'sample rate ') -> None:
+    """TrialError unless ``MIN_SAMPLE_RATE <= rate <= MAX_SAMPLE_RATE`` (Hz)."""
+    if not MIN_SAMPLE_RATE <= rate <= MAX_SAMPLE_RATE:
+        raise TrialError(f'{label}: {what}{rate:g} Hz, outside [{MIN_SAMPLE_RATE:g}, '
+                         f'{MAX_SAMPLE_RATE:g}] Hz')
+
+
+def _angle(table: Table, name: str) -> np.ndarray:
     angle = table.column(name)
     if table.in_degrees:
         return radians_from_degrees(angle)
     bad = np.flatnonzero(np.abs(angle) > MAX_ANGLE)
     if bad.size:
-        raise TrialError(f'{table.path}: column {name!r} line {table.first_line + bad[0]}: '
+        raise TrialError(f'{table.label}: column {name!r} {table.where(bad[0])}: '
                          f'{angle[bad[0]]:g} looks like degrees (|angle| > {MAX_ANGLE} rad); '
                          f'the ankle angle must be in rad')
     return angle
 
 
-def _columns(defaults: Mapping[str, str], overrides: Mapping[str, str] | None) -> dict[str, str]:
-    overrides = dict(overrides or {})
-    unknown = sorted(set(overrides) - set(defaults))
+def _tables(path: Path) -> list[Table]:
+    """The streams of a trial file, or of every trial file of a directory."""
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() in TRIAL_SUFFIXES)
+        if not files:
+            raise TrialError(f'{path}: no {", ".join(TRIAL_SUFFIXES)} files')
+    else:
+        files = [path]
+    tables: list[Table] = []
+    for file in files:
+        suffix = file.suffix.lower()
+        if suffix == '.csv':
+            tables.append(_read_csv_table(file))
+        elif suffix in OPENSIM_SUFFIXES:
+            if not file.exists():
+                raise TrialError(f'{file}: no such file or directory')
+            tables.append(_read_opensim_table(file))
+        else:
+            from .c3d_io import read_c3d  # ezc3d is only imported when a C3D file is read
+            tables.extend(read_c3d(file))
+    return tables
+
+
+# -- columns ---------------------------------------------------------------------------------------
+def _split_top_level(text: str) -> list[str]:
+    """``text`` split at the commas outside parentheses."""
+    parts, depth, current = [], 0, []
+    for char in text:
+        depth += {'(': 1, ')': -1}.get(char, 0)
+        if char == ',' and depth == 0:
+            parts.append(''.join(current))
+            current = []
+        else:
+            current.append(char)
+    parts.append(''.join(current))
+    return parts
+
+
+def parse_columns(text: str) -> dict[str, str]:
+    """``'emg_ta=TA,emg_gas=mean(GL,Sol)'`` -> ``{'emg_ta': 'TA', 'emg_gas': 'mean(GL,Sol)'}``."""
+    pairs = {}
+    for item in filter(None, (part.strip() for part in _split_top_level(text))):
+        field, sep, column = item.partition('=')
+        if not sep or not field.strip() or not column.strip():
+            raise TrialError(f'columns: {item!r} is not field=column')
+        pairs[field.strip()] = column.strip()
+    return pairs
+
+
+_NAME = re.compile(r'[^()*+,=]+')
+
+
+def parse_channel(field: str, text: str) -> tuple[tuple[float, str], ...]:
+    """The ``(weight, column)`` terms of a channel: ``NAME``, ``mean(A, B, ...)`` (weights 1/k)
+    or a weighted sum ``w1*A + w2*B`` (``A + B``: weights 1). Weights are finite and > 0;
+    combinations are for the EMG fields only."""
+    def refuse(reason: str) -> TrialError:
+        return TrialError(f'columns: {field}={text}: {reason}')
+
+    mean = re.fullmatch(r'\s*mean\s*\((.*)\)\s*', text)
+    if mean:
+        names = [name.strip() for name in mean.group(1).split(',')]
+        terms = [(1.0 / len(names), name) for name in names]
+    else:
+        terms = []
+        for part in text.split('+'):
+            weight, star, name = part.rpartition('*')
+            try:
+                value = float(weight) if star else 1.0
+            except ValueError:
+                raise refuse(f'weight {weight.strip()!r} is not a number') from None
+            terms.append((value, name.strip()))
+    for weight, name in terms:
+        if not _NAME.fullmatch(name) or name != name.strip():
+            raise refuse(f'{name!r} is not a column name (write NAME, mean(A, B) or '
+                         f'w1*A + w2*B)')
+        if not (np.isfinite(weight) and weight > 0.0):
+            raise refuse(f'weight {weight:g} of {name} must be > 0')
+    names = [name for _, name in terms]
+    if len(set(names)) != len(names):
+        raise refuse('a column appears twice')
+    if field not in EMG_FIELDS and (len(terms) > 1 or terms[0][0] != 1.0):
+        raise refuse(f'only {" and ".join(EMG_FIELDS)} may combine columns')
+    return tuple(terms)
+
+
+def _check_fields(columns: Mapping[str, str] | None) -> dict[str, str]:
+    columns = dict(columns or {})
+    unknown = sorted(set(columns) - set(FIELDS))
     if unknown:
         raise TrialError(f'columns: unknown trial field {unknown[0]!r} (known: '
-                         f'{", ".join(defaults)})')
-    return {**defaults, **overrides}
+                         f'{", ".join(FIELDS)})')
+    return columns
 
 
-def _trial(name: str, time: np.ndarray, values: dict[str, np.ndarray | None],
-           envelope: bool) -> Trial:
-    return Trial(name=name, time=time, emg_ta=values['emg_ta'], emg_gas=values['emg_gas'],
-                 ankle_angle=values['ankle_angle'], is_envelope=envelope,
-                 ankle_torque=values.get('ankle_torque'), grf_vertical=values.get('grf_vertical'))
+# -- assembly --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EmgRecording:
+    """The EMG of a recording as read, before any processing (e.g. an MVC calibration).
 
-
-def read_csv(path: str | Path, *, envelope: bool,
-             columns: Mapping[str, str] | None = None) -> Trial:
-    """A trial from a CSV file with a header row.
-
-    Columns: ``time`` (s), ``emg_ta``, ``emg_gas`` (V raw, or envelopes when ``envelope``),
-    ``ankle_angle`` (clinical, rad), optional ``ankle_torque`` (N*m, + dorsiflexion) and
-    ``grf_vertical`` (N). ``columns`` maps trial fields to other column names.
+    ``electrodes`` (m, n) are the columns the two channels use, ``mixing`` (2, m) their weights
+    (the identity for two plain columns); ``source`` describes the EMG stream (file, rate, span).
     """
-    path = Path(path)
-    table = _read_csv_table(path)
-    mapping = _columns(CSV_COLUMNS, columns)
-    time = _time_base(table)
-    values: dict[str, np.ndarray | None] = {}
-    for field, column in mapping.items():
-        if column not in table.names:
-            if field in REQUIRED or (columns and field in columns):
-                raise TrialError(f'{path}: missing column {column!r}')
-            values[field] = None
-        else:
-            values[field] = (_angle(table, column) if field == 'ankle_angle'
-                             else table.column(column))
-    return _trial(path.stem, time, values, envelope)
+
+    name: str
+    source: str
+    time: np.ndarray
+    electrodes: np.ndarray
+    mixing: np.ndarray
+    is_envelope: bool
+    channels: tuple[str, str]
+
+    @property
+    def sample_rate(self) -> float:
+        return float((len(self.time) - 1) / (self.time[-1] - self.time[0]))
+
+    @property
+    def lumped(self) -> bool:
+        """Whether a channel combines columns (not two plain columns)."""
+        return self.mixing.shape != (2, 2) or not np.array_equal(self.mixing, np.eye(2))
+
+    def envelopes(self, params: MskParameters) -> np.ndarray:
+        """Envelopes (2, n) of the two channels: raw EMG through the chain of II.B with
+        ``params`` (:class:`~emg_ankle_control.model.emg.EmgProcessor`, MVC-normalised),
+        envelope columns weighted and summed (``params`` unused)."""
+        if self.is_envelope:
+            return self.mixing @ self.electrodes
+        return EmgProcessor(params, self.sample_rate, self.mixing).process(self.electrodes)
 
 
-def read_opensim(path_or_dir: str | Path, *, columns: Mapping[str, str] | None = None,
-                 envelope: bool = True) -> Trial:
-    """A trial from an OpenSim storage file, or a directory of them on one time base.
+def _listing(tables: Sequence[Table]) -> str:
+    names = [n for t in tables for n in t.names if n.lower() != 'time']
+    return ', '.join(names[:15]) + (', ...' if len(names) > 15 else '')
 
-    Parameters
-    ----------
-    path_or_dir : path
-        A ``.sto``/``.mot`` file, or a directory whose ``.sto``/``.mot`` files are merged (each
-        trial column is taken from the one file that has it; every file used must have the same
-        time column).
-    columns : mapping, optional
-        Trial field -> column name, overriding ``OPENSIM_COLUMNS`` (the CEINMS-RT names
-        ``tib_ant_r``, ``med_gas_r``, ``ankle_angle_r``, ``ankle_angle_r_moment``,
-        ``ground_force_vy``). Optional fields not found are None unless named here.
-    envelope : bool
-        Whether the EMG columns are envelopes (True for OpenSim EMG files such as emgFilt.sto).
 
-    Notes
-    -----
-    Angles of a file whose header says ``inDegrees=yes`` are converted to rad.
-    """
-    path = Path(path_or_dir)
-    if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in OPENSIM_SUFFIXES)
-        if not files:
-            raise TrialError(f'{path}: no .sto or .mot files')
-    elif path.exists():
-        files = [path]
-    else:
+def _holder(where: Path, name: str, tables: Sequence[Table]) -> Table | None:
+    holders = [t for t in tables if name in t.names]
+    if len(holders) > 1:
+        raise TrialError(f'{where}: column {name!r} is in both {holders[0].label} and '
+                         f'{holders[1].label}')
+    return holders[0] if holders else None
+
+
+def _resolve(where: Path, field: str, given: str | None, candidates: tuple[str, ...],
+             tables: Sequence[Table], required: bool,
+             side: str) -> tuple[str, list[tuple[float, str, Table]]] | None:
+    """``(text, [(weight, column, table), ...])`` of a field, or None when it is optional and
+    absent."""
+    files = ', '.join(sorted({t.path.name for t in tables}))
+    if given is not None:
+        terms = []
+        for weight, name in parse_channel(field, given):
+            table = _holder(where, name, tables)
+            if table is None:
+                raise TrialError(f'{where}: missing column {name!r} for {field} (in none of '
+                                 f'{files}; columns: {_listing(tables)})')
+            terms.append((weight, name, table))
+        return given, terms
+    found = [(name, table) for name in candidates
+             if (table := _holder(where, name, tables)) is not None]
+    if len(found) > 1:
+        raise TrialError(f'{where}: {field} could be ' + ' or '.join(
+            f'{name} ({table.label})' for name, table in found)
+            + f': choose one with --columns {field}=NAME')
+    if found:
+        return found[0][0], [(1.0, found[0][0], found[0][1])]
+    if not required:
+        return None
+    hint = f'name it with --columns {field}=COLUMN'
+    if field == 'emg_gas':
+        hint += ' or a combination, e.g. emg_gas=mean(GL_r,Sol_r)'
+    if field in OPENSIM_SUPPLY and not where.is_dir():
+        column, what = OPENSIM_SUPPLY[field]
+        hint += (f'; or supply it from an OpenSim file beside {where.name}: put {where.name} and '
+                 f'the {what} (column {column.format(s=side)}) in one folder and give the folder')
+    raise TrialError(f'{where}: no {field} column: none of {", ".join(candidates)} in {files} '
+                     f'({hint}; columns: {_listing(tables)})')
+
+
+def _same_clock(a: Table, b: Table) -> bool:
+    ta, tb = a.time(), b.time()
+    return a is b or (ta.shape == tb.shape and np.allclose(
+        ta, tb, rtol=0.0, atol=UNIFORM_TOLERANCE * (ta[1] - ta[0])))
+
+
+@dataclass(frozen=True)
+class _Read:
+    """What :func:`_read` found: the EMG, the other fields on the EMG samples kept, and the rate
+    of the angle's stream when it was interpolated."""
+
+    emg: EmgRecording
+    values: dict[str, np.ndarray | None]
+    kinematics_rate: float | None
+
+
+def _read(path: Path, *, envelope: bool | None, columns: Mapping[str, str] | None, side: str,
+          require: Sequence[str]) -> _Read:
+    columns = _check_fields(columns)
+    defaults = default_columns(side)
+    if not path.exists():
         raise TrialError(f'{path}: no such file or directory')
-    tables = [_read_opensim_table(f) for f in files]
-    mapping = _columns(OPENSIM_COLUMNS, columns)
-    time: np.ndarray | None = None
-    reference: _Table | None = None
+    tables = _tables(path)
+    wanted = EMG_FIELDS if set(require) <= set(EMG_FIELDS) else FIELDS
+    found = {field: _resolve(path, field, columns.get(field), defaults[field], tables,
+                             field in require or field in columns, side)
+             for field in wanted}
+    emg_terms = [term for field in EMG_FIELDS for term in found[field][1]]
+    reference = emg_terms[0][2]
+    for _, name, table in emg_terms:
+        if not _same_clock(table, reference):
+            raise TrialError(f'{table.describe()}: EMG column {name!r} is on another clock than '
+                             f'{reference.describe()}: the EMG columns must share one time base')
+    streams = [reference]
+    for field, item in found.items():
+        table = None if item is None or field in EMG_FIELDS else item[1][0][2]
+        if table is not None and all(table is not stream for stream in streams):
+            streams.append(table)
+    begin = max(t.time()[0] for t in streams)
+    end = min(t.time()[-1] for t in streams)
+    time = reference.time()
+    keep = (time >= begin - TIME_EPSILON) & (time <= end + TIME_EPSILON)
+    if keep.sum() < MIN_SAMPLES:
+        late = max(streams, key=lambda t: t.time()[0])
+        early = min(streams, key=lambda t: t.time()[-1])
+        if end < begin:
+            raise TrialError(f'{late.describe()} does not overlap {early.describe()}: the '
+                             'streams of a trial need a common time span')
+        raise TrialError(f'{late.describe()} and {early.describe()} overlap for '
+                         f'{end - begin:g} s only, {int(keep.sum())} EMG samples (a trial needs '
+                         f'{MIN_SAMPLES})')
+    electrodes = np.stack([table.column(name) for _, name, table in emg_terms])[:, keep]
+    mixing = np.zeros((2, len(emg_terms)))
+    index = 0
+    for row, field in enumerate(EMG_FIELDS):
+        for weight, _, _ in found[field][1]:
+            mixing[row, index] = weight
+            index += 1
+    if envelope is None:  # signed EMG is raw; else the format's convention
+        signed = np.mean(electrodes < 0.0, axis=1).max() > SIGNED_FRACTION
+        envelope = reference.kind == 'opensim' and not signed
+    if not envelope and reference.rate < MIN_RAW_EMG_RATE:
+        raise TrialError(f'{reference.describe()}: raw EMG needs at least {MIN_RAW_EMG_RATE:g} '
+                         'Hz for the 40 Hz high-pass, rectification and 100 ms envelope (II.B); '
+                         'give envelopes with --envelope, or the raw recording')
+    kept = time[keep]
     values: dict[str, np.ndarray | None] = {}
-    for field, column in mapping.items():
-        holders = [t for t in tables if column in t.names]
-        if len(holders) > 1:
-            raise TrialError(f'{path}: column {column!r} is in both {holders[0].path.name} and '
-                             f'{holders[1].path.name}')
-        if not holders:
-            if field in REQUIRED or (columns and field in columns):
-                raise TrialError(f'{path}: missing column {column!r} (in none of '
-                                 f'{", ".join(f.name for f in files)})')
+    kinematics_rate = None
+    for field in FIELDS[2:]:
+        item = found.get(field)
+        if item is None:
             values[field] = None
             continue
-        table = holders[0]
-        table_time = _time_base(table)
-        if time is None:
-            time, reference = table_time, table
-        elif table_time.shape != time.shape or not np.allclose(
-                table_time, time, rtol=0.0, atol=UNIFORM_TOLERANCE * (time[1] - time[0])):
-            raise TrialError(f'{table.path}: time base ({table_time.size} rows, '
-                             f'{table_time[0]:g}-{table_time[-1]:g} s) differs from '
-                             f'{reference.path.name} ({time.size} rows, '
-                             f'{time[0]:g}-{time[-1]:g} s)')
-        values[field] = _angle(table, column) if field == 'ankle_angle' else table.column(column)
-    assert time is not None  # REQUIRED columns were found
-    return _trial(path.stem if path.is_file() else path.name, time, values, envelope)
-
-
-def _is_bag(path: Path) -> bool:
-    return path.suffix.lower() == '.mcap' or (path.is_dir() and (path / 'metadata.yaml').exists())
+        _, name, table = item[1][0]
+        column = _angle(table, name) if field == 'ankle_angle' else table.column(name)
+        if _same_clock(table, reference):
+            values[field] = column[keep]
+        else:
+            values[field] = np.interp(kept, table.time(), column)
+            if field == 'ankle_angle':
+                kinematics_rate = table.rate
+    emg = EmgRecording(
+        name=path.stem if path.is_file() else path.name, source=reference.describe(),
+        time=kept, electrodes=electrodes, mixing=mixing, is_envelope=bool(envelope),
+        channels=(found['emg_ta'][0], found['emg_gas'][0]))
+    return _Read(emg, values, kinematics_rate)
 
 
 def load_trial(path: str | Path, *, envelope: bool | None = None,
-               columns: Mapping[str, str] | None = None) -> Trial:
+               columns: Mapping[str, str] | None = None, side: str = 'r',
+               params: MskParameters | None = None,
+               require: Sequence[str] = REQUIRED) -> Trial:
     """Read a trial, choosing the reader by the path.
 
-    ``.csv`` -> :func:`read_csv`; ``.sto``/``.mot`` or a directory of them -> :func:`read_opensim`;
-    a rosbag2 directory (``metadata.yaml``) or ``.mcap`` file -> ``bagio.read_trial``.
-    ``envelope=None`` is each format's default: raw EMG for CSV, envelopes for OpenSim, as
-    recorded for bags; True or False overrides it.
+    Parameters
+    ----------
+    path : path
+        A ``.csv``, ``.sto``/``.mot`` or ``.c3d`` file, or a directory of them whose streams
+        make one trial (each column from the one file that has it); a rosbag2 directory
+        (``metadata.yaml``) or ``.mcap`` file -> ``bagio.read_trial``.
+    envelope : bool, optional
+        Whether the EMG columns are envelopes. None: EMG negative in more than
+        ``SIGNED_FRACTION`` of its samples is raw; else OpenSim files hold envelopes (the
+        CEINMS-RT convention), CSV and C3D raw EMG; bags as recorded.
+    columns : mapping, optional
+        Trial field -> column name or combination (:func:`parse_channel`), overriding
+        :func:`default_columns`.
+    side : str
+        ``'r'`` or ``'l'``: the side of the default column names.
+    params : MskParameters, optional
+        EMG settings and MVC values for a combination of raw EMG columns: each column is
+        enveloped (II.B) before the weighted sum, so the trial holds MVC-normalised envelopes.
+    require : sequence of str
+        Fields that must be found (``ankle_torque`` too for ``fit`` and ``evaluate``).
+
+    Raises
+    ------
+    TrialError
+        One line naming the file and the problem (missing or ambiguous column, streams without a
+        common time span, raw EMG below ``MIN_RAW_EMG_RATE``, ...).
     """
     path = Path(path)
     if _is_bag(path):
@@ -265,26 +557,50 @@ def load_trial(path: str | Path, *, envelope: bool | None = None,
         if envelope is not None and envelope != trial.is_envelope:
             trial = dataclasses.replace(trial, is_envelope=envelope)
         return trial
-    if path.suffix.lower() == '.csv':
-        return read_csv(path, envelope=bool(envelope), columns=columns)
-    if path.suffix.lower() in OPENSIM_SUFFIXES or path.is_dir():
-        return read_opensim(path, columns=columns, envelope=True if envelope is None else envelope)
-    if not path.exists():
-        raise TrialError(f'{path}: no such file or directory')
-    raise TrialError(f'{path}: unknown trial format (expected .csv, .sto, .mot, an OpenSim '
-                     f'directory, a rosbag2 directory or .mcap)')
+    if path.suffix.lower() not in TRIAL_SUFFIXES and not path.is_dir():
+        if not path.exists():
+            raise TrialError(f'{path}: no such file or directory')
+        raise TrialError(f'{path}: unknown trial format (expected .csv, .sto, .mot, .c3d, a '
+                         f'directory of them, a rosbag2 directory or .mcap)')
+    read = _read(path, envelope=envelope, columns=columns, side=side, require=require)
+    emg = read.emg
+    if emg.lumped and not emg.is_envelope:
+        if params is None:
+            raise TrialError(f'{path}: {" and ".join(emg.channels)} combine raw EMG columns, '
+                             'which are enveloped before they are summed: that needs the EMG '
+                             'settings and MVC values (--params)')
+        rows, is_envelope = emg.envelopes(params), True
+    else:
+        rows, is_envelope = (emg.mixing @ emg.electrodes if emg.is_envelope
+                             else emg.electrodes), emg.is_envelope
+    return Trial(name=emg.name, time=emg.time, emg_ta=rows[0], emg_gas=rows[1],
+                 ankle_angle=read.values['ankle_angle'], is_envelope=is_envelope,
+                 ankle_torque=read.values['ankle_torque'],
+                 grf_vertical=read.values['grf_vertical'], channels=emg.channels,
+                 kinematics_rate=read.kinematics_rate)
 
 
-def parse_columns(text: str) -> dict[str, str]:
-    """``'emg_ta=TA,ankle_angle=angle'`` -> ``{'emg_ta': 'TA', 'ankle_angle': 'angle'}``."""
-    pairs = {}
-    for item in filter(None, (part.strip() for part in text.split(','))):
-        field, sep, column = item.partition('=')
-        if not sep or not field.strip() or not column.strip():
-            raise TrialError(f'columns: {item!r} is not field=column')
-        pairs[field.strip()] = column.strip()
-    return pairs
+def read_emg(path: str | Path, *, envelope: bool | None = None,
+             columns: Mapping[str, str] | None = None, side: str = 'r') -> EmgRecording:
+    """The EMG of a recording (file or directory, as :func:`load_trial`), nothing else needed:
+    an MVC calibration."""
+    path = Path(path)
+    if path.suffix.lower() not in TRIAL_SUFFIXES and not path.is_dir():
+        raise TrialError(f'{path}: not an EMG recording (expected .csv, .sto, .mot, .c3d or a '
+                         f'directory of them)')
+    return _read(path, envelope=envelope, columns=columns, side=side, require=EMG_FIELDS).emg
 
 
-__all__ = ['CSV_COLUMNS', 'OPENSIM_COLUMNS', 'TrialError', 'load_trial', 'parse_columns',
-           'read_csv', 'read_opensim']
+def read_opensim(path_or_dir: str | Path, *, columns: Mapping[str, str] | None = None,
+                 envelope: bool = True) -> Trial:
+    """A trial from an OpenSim storage file or a directory of them (:func:`load_trial`), EMG
+    columns taken as envelopes unless ``envelope`` is False."""
+    return load_trial(path_or_dir, envelope=envelope, columns=columns)
+
+
+def _is_bag(path: Path) -> bool:
+    return path.suffix.lower() == '.mcap' or (path.is_dir() and (path / 'metadata.yaml').exists())
+
+
+__all__ = ['EmgRecording', 'TrialError', 'default_columns', 'load_trial', 'parse_channel',
+           'parse_columns', 'read_emg', 'read_opensim']

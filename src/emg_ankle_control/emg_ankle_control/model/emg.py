@@ -3,7 +3,10 @@
 Raw EMG (V) of the two channels goes through a Butterworth high-pass (40 Hz, 4th order, second
 order sections), full-wave rectification, a causal moving average (100 ms boxcar) and division by
 each channel's MVC value. :class:`EmgProcessor` carries the filter states, so processing a
-recording packet by packet gives the same numbers as processing it in one call.
+recording packet by packet gives the same numbers as processing it in one call. A model channel
+may lump several electrodes (the paper's single GAS channel stands for all plantarflexors): the
+processor then envelopes every electrode and sums the envelopes with the channel's weights
+before the MVC division (a sum of raw EMG would cancel: rectification is not linear).
 """
 from __future__ import annotations
 
@@ -63,6 +66,16 @@ def check_two_rows(name: str, values: np.ndarray) -> np.ndarray:
     return array
 
 
+def check_mixing(mixing: np.ndarray) -> np.ndarray:
+    """``mixing`` as a (2, m) float array of weights >= 0, each row with a positive weight."""
+    array = np.asarray(mixing, dtype=float)
+    if (array.ndim != 2 or array.shape[0] != 2 or not np.all(np.isfinite(array))
+            or np.any(array < 0.0) or np.any(array.sum(axis=1) <= 0.0)):
+        raise ValueError(f'mixing must be (2, m) finite weights >= 0 with a positive weight in '
+                         f'each row, got {array.tolist()}')
+    return array
+
+
 class EmgProcessor:
     """Raw two-channel EMG to MVC-normalised envelopes, one packet at a time (II.B).
 
@@ -73,6 +86,11 @@ class EmgProcessor:
         ``emg.mvc_dorsiflexor`` and ``emg.mvc_plantarflexor``.
     sample_rate : float
         Samples per second of the raw EMG, Hz.
+    mixing : ndarray, shape (2, m), optional
+        Lumped channels: row c holds the weights of the m electrodes in model channel c (row 0
+        dorsiflexor, row 1 plantarflexor); :meth:`process` then takes (m, n) raw EMG and the
+        envelope of channel c is ``sum_j mixing[c, j] * envelope_j / mvc_c``. None: the two
+        electrodes are the two channels.
 
     Notes
     -----
@@ -96,7 +114,8 @@ class EmgProcessor:
 
     _AVERAGE_A = np.array([1.0, -1.0])
 
-    def __init__(self, params: MskParameters, sample_rate: float) -> None:
+    def __init__(self, params: MskParameters, sample_rate: float,
+                 mixing: np.ndarray | None = None) -> None:
         emg = params.emg
         check_sample_rate(sample_rate)
         nyquist = sample_rate / 2.0
@@ -117,14 +136,23 @@ class EmgProcessor:
         self._average_b = np.zeros(taps + 1)
         self._average_b[0], self._average_b[-1] = 1.0 / taps, -1.0 / taps
         self._mvc = np.array([[emg.mvc_dorsiflexor], [emg.mvc_plantarflexor]])
+        self._mixing = None if mixing is None else check_mixing(mixing)
+        electrodes = 2 if self._mixing is None else self._mixing.shape[1]
         self._highpass_state: np.ndarray | None = None
-        self._average_state = np.zeros((2, taps))
+        self._average_state = np.zeros((electrodes, taps))
 
     def process(self, raw: np.ndarray) -> np.ndarray:
-        """Envelopes (2, n), dimensionless (1 = MVC), of raw EMG (2, n) in V."""
-        raw = check_two_rows('raw', raw)
+        """Envelopes (2, n), dimensionless (1 = MVC), of raw EMG in V: (2, n), or (m, n) with
+        ``mixing``."""
+        if self._mixing is None:
+            raw = check_two_rows('raw', raw)
+        else:
+            raw = np.asarray(raw, dtype=float)
+            if raw.ndim != 2 or raw.shape[0] != self._mixing.shape[1]:
+                raise ValueError(f'raw must have shape ({self._mixing.shape[1]}, n) (one row per '
+                                 f'electrode of the mixing), got {raw.shape}')
         if raw.shape[1] == 0:
-            return raw.copy()
+            return np.zeros((2, 0))
         if self._highpass_state is None:
             # sosfilt_zi: (sections, 2); the state of each section for the two rows: (2, 2).
             self._highpass_state = (signal.sosfilt_zi(self._sos)[:, np.newaxis, :]
@@ -135,11 +163,13 @@ class EmgProcessor:
                 b, a, filtered, self._highpass_state[index])
         envelope, self._average_state = linear_filter(self._average_b, self._AVERAGE_A,
                                                       np.abs(filtered), self._average_state)
+        if self._mixing is not None:
+            envelope = self._mixing @ envelope
         return envelope / self._mvc
 
 
-def mvc_from_envelope(envelope: np.ndarray, sample_rate: float, channel: str) -> float:
-    """MVC value of one channel: the mean of the three highest clear peaks of its envelope (II.B).
+def mvc_peaks(envelope: np.ndarray, sample_rate: float, channel: str) -> np.ndarray:
+    """Sample indices of the three highest clear peaks of an MVC recording's envelope (II.B).
 
     Parameters
     ----------
@@ -152,8 +182,8 @@ def mvc_from_envelope(envelope: np.ndarray, sample_rate: float, channel: str) ->
 
     Returns
     -------
-    float
-        The MVC value, in the unit of ``envelope`` (V for raw EMG).
+    ndarray of int, shape (3,)
+        In time order.
 
     Raises
     ------
@@ -174,7 +204,20 @@ def mvc_from_envelope(envelope: np.ndarray, sample_rate: float, channel: str) ->
             f'{channel}: {peaks.size} clear peaks in the MVC recording, need {MVC_PEAKS} '
             f'(prominence >= {MVC_PROMINENCE_FRACTION:.0%} of the maximum, >= '
             f'{MVC_MIN_SEPARATION:g} s apart)')
-    return float(np.mean(np.sort(envelope[peaks])[-MVC_PEAKS:]))
+    highest = peaks[np.argsort(envelope[peaks], kind='stable')[-MVC_PEAKS:]]
+    return np.sort(highest)
+
+
+def mvc_from_envelope(envelope: np.ndarray, sample_rate: float, channel: str) -> float:
+    """MVC value of one channel: the mean of the three highest clear peaks of its envelope (II.B),
+    in the unit of ``envelope`` (V for raw EMG); :func:`mvc_peaks` finds them."""
+    envelope = np.asarray(envelope, dtype=float)
+    return float(np.mean(envelope[mvc_peaks(envelope, sample_rate, channel)]))
+
+
+def unit_mvc(params: MskParameters) -> MskParameters:
+    """``params`` with both MVC values 1: envelopes then stay in the unit of the raw EMG."""
+    return replace(params, **{'emg.mvc_dorsiflexor': 1.0, 'emg.mvc_plantarflexor': 1.0})
 
 
 def mvc_from_recording(params: MskParameters, sample_rate: float,
@@ -184,7 +227,6 @@ def mvc_from_recording(params: MskParameters, sample_rate: float,
     The envelopes are made by :class:`EmgProcessor` with MVC values 1; each channel then goes
     through :func:`mvc_from_envelope`.
     """
-    unit = replace(params, **{'emg.mvc_dorsiflexor': 1.0, 'emg.mvc_plantarflexor': 1.0})
-    envelope = EmgProcessor(unit, sample_rate).process(raw)
+    envelope = EmgProcessor(unit_mvc(params), sample_rate).process(raw)
     ta, gas = (mvc_from_envelope(row, sample_rate, name) for row, name in zip(envelope, CHANNELS))
     return ta, gas
