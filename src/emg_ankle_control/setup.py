@@ -24,6 +24,7 @@ setup(
             'predict = emg_ankle_control.cli.predict:main',
             'fit = emg_ankle_control.cli.fit:main',
             'evaluate = emg_ankle_control.cli.evaluate:main',
+            'calibrate = emg_ankle_control.cli.calibrate:main',
             'make_bags = emg_ankle_control.cli.make_bags:main',
             'bag_play = emg_ankle_control.cli.bag_play:main',
             'bag_record = emg_ankle_control.cli.bag_record:main',

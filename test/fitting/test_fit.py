@@ -32,13 +32,15 @@ def test_fit_recovers_the_parameters_of_a_model_made_trial():
             assert fitted[name] == pytest.approx(TRUTH[name], rel=0.02), name
     assert result.rmse < 0.55 and result.r2 > 0.999  # N·m: the noise, of a torque of tens of N·m
     assert result.evaluations > 0 and result.on_bound == {}
-    assert result.trials == [{'name': 'synthetic', 'time_range': '0:7.99', 'samples': 800}]
+    assert result.trials == [{'name': 'synthetic', 'time_range': '0:7.99', 'samples': 800,
+                              'channels': None}]
 
 
 def test_fit_on_a_window_uses_only_its_samples():
     trial, truth = gait_like_trial()
     result = fit([trial], [TimeRange(2.0, 5.0)], fixed=fixed_except(FREE[:1], truth), seed=0)
-    assert result.trials[0] == {'name': 'synthetic', 'time_range': '2:4.99', 'samples': 300}
+    assert result.trials[0] == {'name': 'synthetic', 'time_range': '2:4.99', 'samples': 300,
+                                'channels': None}
     assert to_flat(result.params)[FREE[0]] == pytest.approx(TRUTH[FREE[0]], rel=0.02)
 
 

@@ -37,6 +37,8 @@ from .trial import Trial
 FIELDS = ('emg_ta', 'emg_gas', 'ankle_angle', 'ankle_torque', 'grf_vertical')
 EMG_FIELDS = ('emg_ta', 'emg_gas')
 REQUIRED = ('emg_ta', 'emg_gas', 'ankle_angle')
+# What fit and evaluate need: a reference torque too.
+REQUIRED_FOR_TORQUE = (*REQUIRED, 'ankle_torque')
 SIDES = ('r', 'l')
 OPENSIM_SUFFIXES = ('.sto', '.mot')
 C3D_SUFFIX = '.c3d'

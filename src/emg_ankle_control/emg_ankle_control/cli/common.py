@@ -1,9 +1,12 @@
-"""What the command-line tools share: one way to turn bad input into one line and exit 2."""
+"""What the command-line tools share: one way to turn bad input into one line and exit 2, and the
+options that say how to read a trial."""
 from __future__ import annotations
 
 import argparse
 import sys
 from typing import Callable, Sequence
+
+from ..trial_io import SIDES, parse_columns
 
 
 def run_command(parser: argparse.ArgumentParser, command: Callable[[argparse.Namespace], int],
@@ -22,3 +25,27 @@ def run_command(parser: argparse.ArgumentParser, command: Callable[[argparse.Nam
             raise
         print(f'error: {error}', file=sys.stderr)
         return 2
+
+
+def add_trial_options(parser: argparse.ArgumentParser) -> None:
+    """``--envelope | --raw-emg``, ``--columns`` and ``--side`` (``trial_io.load_trial``)."""
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
+                      help='the EMG columns are envelopes')
+    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
+                      help='the EMG columns are raw EMG in V (default: EMG negative in a '
+                      'quarter of its samples or more is raw; else OpenSim files hold '
+                      'envelopes, CSV and C3D raw EMG)')
+    parser.add_argument('--columns', default='', metavar='FIELD=COLUMN,...',
+                        help='trial field=column name overrides, e.g. emg_ta=TA_r,'
+                        'emg_gas=mean(GL_r,Sol_r) or emg_gas=0.3*GL_r+0.7*Sol_r (lumped '
+                        'channels), ankle_angle=angle')
+    parser.add_argument('--side', choices=SIDES, default='r',
+                        help='side of the default column names: tib_ant_r, ankle_angle_r, '
+                        'RAnkleAngles, ... (default r)')
+
+
+def trial_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of ``trial_io.load_trial`` given by :func:`add_trial_options`."""
+    return {'envelope': args.envelope, 'columns': parse_columns(args.columns) or None,
+            'side': args.side}

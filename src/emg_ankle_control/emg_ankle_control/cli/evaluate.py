@@ -2,13 +2,14 @@
 
     evaluate TRIAL... --params PARAMS.yaml [--envelope | --raw-emg] [--task NAME]
              [--eval-range T0:T1] [--json OUT.json] [--markdown OUT.md] [--figures DIR]
-             [--columns field=column,...] [--debug]
+             [--columns field=column,...] [--side r|l] [--debug]
 
 Predicts each trial's ankle torque with the model (over the whole trial; the window only selects
 samples), cuts the window into repetitions (``evaluation.segmentation``), normalises them to
 0-100 %, averages them and reports R² and NRMSE of the averaged curves (and sample-wise) per trial
 and pooled per task, beside the paper's Table II. ``--figures`` writes one Fig. 2-style PNG per
-task.
+task. Parameters whose MVC values are a trial's own peaks (``emg.normalisation: trial_peak``)
+are marked in every output as not MVC-normalised.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import run_command
+from .common import add_trial_options, run_command, trial_options
 from ..evaluation.errors import EvaluationError
 from ..evaluation.figures import save_comparison_figure
 from ..evaluation.offline import TorqueEvaluation, evaluate_torque, markdown_table, pool_by_task
@@ -29,7 +30,7 @@ from ..evaluation.segmentation import TASKS
 from ..evaluation.windows import WHOLE, parse_time_range, window_slice
 from ..model import load_yaml, predict_batch
 from ..trial import Trial
-from ..trial_io import load_trial, parse_columns
+from ..trial_io import REQUIRED_FOR_TORQUE, load_trial
 
 
 def evaluate_trial(trial: Trial, params, task: str | None, eval_range) -> TorqueEvaluation:
@@ -58,11 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help='CSV, OpenSim .sto/.mot file or directory, or rosbag2 bag')
     parser.add_argument('--params', type=Path, required=True,
                         help='model parameters, ROS 2 parameter YAML')
-    kind = parser.add_mutually_exclusive_group()
-    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
-                      help='the EMG columns are MVC-normalised envelopes')
-    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
-                      help='the EMG columns are raw EMG in V')
+    add_trial_options(parser)
     parser.add_argument('--task', choices=TASKS,
                         help="task of every trial (default: each trial's own)")
     parser.add_argument('--eval-range', metavar='T0:T1',
@@ -71,8 +68,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--markdown', type=Path, help='write the results table as Markdown')
     parser.add_argument('--figures', type=Path, metavar='DIR',
                         help='write a Fig. 2-style PNG per task into DIR')
-    parser.add_argument('--columns', default='',
-                        help='trial field=column name overrides, e.g. emg_ta=TA,ankle_angle=angle')
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
 
@@ -82,11 +77,15 @@ def run(args: argparse.Namespace) -> int:
     params = load_yaml(args.params)
     eval_range = (WHOLE if args.eval_range is None
                   else parse_time_range(args.eval_range, field='--eval-range'))
-    columns = parse_columns(args.columns) or None
-    trials = [load_trial(path, envelope=args.envelope, columns=columns) for path in args.trials]
+    trials = [load_trial(path, params=params, require=REQUIRED_FOR_TORQUE, **trial_options(args))
+              for path in args.trials]
     evaluations = [evaluate_trial(trial, params, args.task, eval_range) for trial in trials]
     tasks = pool_by_task(evaluations)
     table = markdown_table(evaluations + [t for t in tasks if len(evaluations) > len(tasks)])
+    normalisation = params.emg.normalisation
+    if normalisation != 'mvc' and not all(trial.is_envelope for trial in trials):
+        table += (f'\nEMG NOT MVC-normalised: {args.params} has emg.normalisation = '
+                  f'{normalisation} (emg.mvc_* are the peaks of a trial)\n')
     print(table, end='')
     if args.markdown is not None:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
@@ -94,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
-            'params': str(args.params), 'trials': [e.to_dict() for e in evaluations],
+            'params': str(args.params), 'emg_normalisation': normalisation,
+            'trials': [e.to_dict() for e in evaluations],
             'tasks': [t.to_dict() for t in tasks]}, indent=2) + '\n')
     if args.figures is not None:
         for task in tasks:

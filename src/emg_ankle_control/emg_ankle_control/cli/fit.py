@@ -1,12 +1,13 @@
 """``fit``: fit the musculoskeletal model to a subject's trials (paper, section II.E, eq. 13).
 
-    fit TRIAL... --output PARAMS.yaml [--envelope | --raw-emg] [--seed N]
+    fit TRIAL... --output PARAMS.yaml [--params BASE.yaml] [--envelope | --raw-emg] [--seed N]
         [--fix NAME=VALUE ...] [--fit-fraction F | --train-range T0:T1] [--method NAME]
-        [--report REPORT.json] [--columns field=column,...] [--quiet] [--debug]
+        [--report REPORT.json] [--columns field=column,...] [--side r|l] [--quiet] [--debug]
 
 Fits F_max, l_o, r_max of both muscles, the shared theta_ref / theta_max and each muscle's delay
 d and shape factor A (``parameters.FIT_PARAMETERS``) within their ``SCHEMA`` ranges (Table I),
-minimising the mean squared torque error over the training window of every trial. Writes a ROS 2
+minimising the mean squared torque error over the training window of every trial. The other
+parameters (the EMG settings and MVC values of ``calibrate``) come from ``--params``. Writes a ROS 2
 parameter YAML that ``msk_node`` and ``predict`` load unchanged, prints the fit report (and
 writes it as JSON with ``--report``); progress goes to stderr. docs/fitting.md has the method.
 """
@@ -18,23 +19,30 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .common import run_command
+from .common import add_trial_options, run_command, trial_options
 from ..evaluation.windows import WHOLE, fraction_ranges, parse_time_range
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
-from ..model.parameters import FIT_PARAMETERS, write_yaml
-from ..trial_io import load_trial, parse_columns
+from ..model.parameters import FIT_PARAMETERS, MskParameters, load_yaml, write_yaml
+from ..trial_io import REQUIRED_FOR_TORQUE, load_trial
 
 
-def header(result: FitResult) -> str:
+def header(result: FitResult, base: Path | None) -> str:
     """The comment block of the written parameter file: how it was made."""
     trials = ', '.join(f'{t["name"]} [{t["time_range"]} s]' for t in result.trials)
     fixed = ', '.join(f'{k}={v}' for k, v in result.fixed.items()) or 'none'
-    return (f'Fitted by `fit` (emg-ankle, eq. 13): method {result.method}, seed {result.seed}\n'
+    channels = '; '.join(f'{t["name"]}: {", ".join(t["channels"])}' for t in result.trials
+                         if t.get('channels'))
+    text = (f'Fitted by `fit` (emg-ankle, eq. 13): method {result.method}, seed {result.seed}\n'
             f'trials: {trials}\n'
+            + (f'EMG channels: {channels}\n' if channels else '')
+            + f'other parameters from: {base or "the defaults"}\n'
             f'fixed: {fixed}\n'
             f'training error {result.error:.6g} N^2 m^2, RMSE {result.rmse:.4g} N m, '
             f'R^2 {result.r2:.4f}; on a bound: {", ".join(result.on_bound) or "none"}')
+    if result.params.emg.normalisation != 'mvc':
+        text += '\nEMG NOT MVC-normalised: emg.mvc_* are the peaks of a trial (emg.normalisation)'
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,11 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help='CSV, OpenSim .sto/.mot file or directory, or rosbag2 bag')
     parser.add_argument('--output', '-o', type=Path, required=True,
                         help='fitted parameters, ROS 2 parameter YAML')
-    kind = parser.add_mutually_exclusive_group()
-    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
-                      help='the EMG columns are MVC-normalised envelopes')
-    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
-                      help='the EMG columns are raw EMG in V')
+    parser.add_argument('--params', type=Path, metavar='BASE.yaml',
+                        help='parameters that are not fitted (EMG settings, MVC values of '
+                        'calibrate, ...); default: the defaults of docs/model.md')
+    add_trial_options(parser)
     parser.add_argument('--seed', type=int, default=0, help='seed of the search (default 0)')
     parser.add_argument('--fix', action='append', default=[], metavar='NAME=VALUE',
                         help='hold a parameter at a value (any model parameter, e.g. '
@@ -64,8 +71,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--method', default=DEFAULT_METHOD, choices=tuple(METHODS),
                         help=f'global search (default {DEFAULT_METHOD}; docs/fitting.md)')
     parser.add_argument('--report', type=Path, help='write the fit report as JSON')
-    parser.add_argument('--columns', default='',
-                        help='trial field=column name overrides, e.g. emg_ta=TA,ankle_angle=angle')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
@@ -74,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Do the work of ``fit``; returns the exit code. Raises ValueError / OSError on bad input."""
     fixed = parse_fixed(args.fix)
-    columns = parse_columns(args.columns) or None
-    trials = [load_trial(path, envelope=args.envelope, columns=columns) for path in args.trials]
+    base = MskParameters.default() if args.params is None else load_yaml(args.params)
+    trials = [load_trial(path, params=base, require=REQUIRED_FOR_TORQUE, **trial_options(args))
+              for path in args.trials]
     if args.fit_fraction is not None:
         ranges = [fraction_ranges(t.time, args.fit_fraction)[0] for t in trials]
     elif args.train_range is not None:
@@ -87,10 +93,10 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f'fit: {text}', file=sys.stderr, flush=True)
 
-    result = fit(trials, ranges, fixed=fixed, method=args.method, seed=args.seed,
+    result = fit(trials, ranges, base=base, fixed=fixed, method=args.method, seed=args.seed,
                  progress=progress)
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    write_yaml(result.params, args.output, header_comment=header(result))
+    write_yaml(result.params, args.output, header_comment=header(result, args.params))
     print(result.summary())
     if result.on_bound:
         print('parameters on a bound: ' + ', '.join(

@@ -1,10 +1,17 @@
-"""``make_bags OUTPUT_DIR``: write the project's bundled bags (bags/README.md).
+"""``make_bags OUTPUT_DIR``: write the project's bundled bags (bags/README.md), or a bag of a trial.
 
 One real bag, converted from the CEINMS-RT subject-06 walking trial (100 Hz envelopes, IK angle,
 ID torque, GRF; licence and attribution copied into the bag directory), and the synthetic bags of
 the virtual subject (``emg_ankle_control.synthetic``): the four tasks and the MVC calibration,
 raw EMG at 2 kHz in packets of 10 samples, joint states and GRF at 100 Hz (the paper's motion
 capture rate). Every synthetic bag's seed is ``--seed`` plus its index in ``SYNTHETIC_BAGS``.
+
+``make_bags OUTPUT_DIR --trial PATH [--name NAME] [--task TASK]`` converts any trial that
+``trial_io.load_trial`` reads (a lab's files on different clocks, C3D, ...) into
+``OUTPUT_DIR/NAME``: the EMG as read, at its rate (raw, or the MVC-normalised envelopes of a lumped
+raw channel, made with ``--params``), in packets of 10 samples (1 below 500 Hz), and the joint
+states and GRF at the angle file's rate (the EMG rate over the nearest whole divisor), both
+sampled from the trial's EMG time base.
 """
 from __future__ import annotations
 
@@ -14,8 +21,11 @@ import shutil
 import sys
 from pathlib import Path
 
-from emg_ankle_control.cli.common import run_command
+from emg_ankle_control.cli.common import add_trial_options, run_command, trial_options
 from emg_ankle_control import bagio, synthetic
+from emg_ankle_control.model.parameters import load_yaml
+from emg_ankle_control.trial import Trial
+from emg_ankle_control.trial_io import MIN_RAW_EMG_RATE, load_trial
 
 WALKING_BAG = 'walking_subject06'
 # the real trial beside the project (../shared/data/...); EMG_ANKLE_ROOT is set by scripts/env.sh
@@ -71,6 +81,22 @@ def make_synthetic_bag(output: Path, name: str, seed: int, sample_rate: float,
         custom_data=generated.metadata)
 
 
+def make_trial_bag(output: Path, trial: Trial, source: Path, task: str | None) -> dict[str, int]:
+    """Write ``trial`` (read from ``source``) as the bag ``output``; returns message counts."""
+    rate = trial.sample_rate
+    kinematics = trial.kinematics_rate or rate
+    channels = ' / '.join(trial.channels) if trial.channels else 'as recorded'
+    emg = 'envelopes' if trial.is_envelope else 'raw EMG'
+    custom = {bagio.KEY_SYNTHETIC: 'true' if trial.synthetic else 'false',
+              bagio.KEY_PROVENANCE: f'converted by make_bags from {source}: {emg} {channels} at '
+                                    f'{rate:g} Hz, kinematics at {kinematics:g} Hz'}
+    if task or trial.task:
+        custom[bagio.KEY_TASK] = task or trial.task
+    return bagio.write_trial_bag(
+        output, trial, samples_per_packet=RAW_PACKET if rate >= MIN_RAW_EMG_RATE else 1,
+        kinematics_rate=rate / max(1, int(round(rate / kinematics))), custom_data=custom)
+
+
 def make_bags(output: Path, names: list[str], seed: int, sample_rate: float,
               mains_frequency: float, walking_source: Path) -> int:
     """Write the bags ``names`` into ``output``; print one line per bag. Returns 0."""
@@ -104,14 +130,35 @@ def build_parser() -> argparse.ArgumentParser:
                         help='mains interference frequency, Hz (default %(default)g)')
     parser.add_argument('--walking-source', type=Path, default=WALKING_SOURCE,
                         help='directory of the real walking trial (default %(default)s)')
+    trial = parser.add_argument_group('a bag of a trial (instead of the bundled bags)')
+    trial.add_argument('--trial', type=Path, metavar='PATH',
+                       help='trial file or directory (any format of predict / fit)')
+    trial.add_argument('--name', help='bag name (default: the trial name)')
+    trial.add_argument('--task', help='task stored in the bag (emg_ankle.task)')
+    trial.add_argument('--params', type=Path, metavar='PARAMS.yaml',
+                       help='EMG settings and MVC values for a lumped raw EMG channel')
+    add_trial_options(trial)
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
 
 
+def run(args) -> int:
+    """Do the work of ``make_bags``; returns the exit code. Raises ValueError on bad input."""
+    if args.trial is None:
+        return make_bags(args.output, args.only, args.seed, args.sample_rate,
+                         args.mains_frequency, args.walking_source)
+    params = None if args.params is None else load_yaml(args.params)
+    trial = load_trial(args.trial, params=params, **trial_options(args))
+    args.output.mkdir(parents=True, exist_ok=True)
+    path = args.output / (args.name or trial.name)
+    counts = make_trial_bag(path, trial, args.trial, args.task)
+    summary = ', '.join(f'{topic} {count}' for topic, count in counts.items())
+    print(f'{path}: {summary} messages')
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run_command(build_parser(), lambda args: make_bags(
-        args.output, args.only, args.seed, args.sample_rate, args.mains_frequency,
-        args.walking_source), argv)
+    return run_command(build_parser(), run, argv)
 
 
 if __name__ == '__main__':

@@ -1,12 +1,13 @@
 """``predict``: run the musculoskeletal model over a recorded trial and write the prediction CSV.
 
     predict INPUT [--params FILE.yaml] --output OUT.csv [--envelope | --raw-emg]
-            [--columns field=column,...] [--debug]
+            [--columns field=column,...] [--side r|l] [--debug]
 
-INPUT is a CSV file, an OpenSim ``.sto``/``.mot`` file or directory, or a rosbag2 bag
-(``trial_io.load_trial``). The output has ``time``, the ankle angle and velocity used, the
-envelopes and activations, ``torque`` (N*m, + dorsiflexion), the two terms of eq. 12 and every
-muscle-state field of both muscles (``dorsiflexor_fibre_length``, ...).
+INPUT is a CSV, OpenSim ``.sto``/``.mot`` or C3D file, a directory of them, or a rosbag2 bag
+(``trial_io.load_trial``; files on different clocks are put on the EMG time base). The output
+has ``time``, the ankle angle and velocity used, the envelopes and activations, ``torque``
+(N*m, + dorsiflexion), the two terms of eq. 12 and every muscle-state field of both muscles
+(``dorsiflexor_fibre_length``, ...).
 """
 from __future__ import annotations
 
@@ -19,12 +20,12 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import run_command
+from .common import add_trial_options, run_command, trial_options
 from ..model import MskParameters, load_yaml, predict_batch
 from ..model.msk import MskResult, MuscleState
 from ..model.parameters import MUSCLES
 from ..trial import Trial
-from ..trial_io import load_trial, parse_columns
+from ..trial_io import load_trial
 
 ROOT_ENV = 'EMG_ANKLE_ROOT'
 DEFAULT_PARAMS = Path('config') / 'msk_params.yaml'
@@ -63,11 +64,11 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     np.savetxt(path, table, delimiter=',', header=','.join(columns), comments='', fmt='%.17g')
 
 
-def predict(input_path: Path, params_path: Path, output: Path, *, envelope: bool | None,
-            columns: dict[str, str] | None) -> int:
-    """Do the work of ``predict``; returns the exit code. Raises ValueError on bad input."""
+def predict(input_path: Path, params_path: Path, output: Path, **reading) -> int:
+    """Do the work of ``predict``; ``reading``: ``load_trial`` options. Returns the exit code;
+    raises ValueError on bad input."""
     params: MskParameters = load_yaml(params_path)
-    trial = load_trial(input_path, envelope=envelope, columns=columns)
+    trial = load_trial(input_path, params=params, **reading)
     result = predict_batch(params, trial.sample_rate, trial.emg_ta, trial.emg_gas,
                            trial.ankle_angle, envelope=trial.is_envelope)
     write_csv(output, prediction_table(trial, result))
@@ -78,18 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='predict', description='Predict the ankle torque of a trial with the EMG-driven '
         'musculoskeletal model (Shah et al.).')
-    parser.add_argument('input', type=Path, help='CSV, OpenSim .sto/.mot file or directory, or '
-                        'rosbag2 bag')
+    parser.add_argument('input', type=Path, help='CSV, OpenSim .sto/.mot or C3D file, a '
+                        'directory of them, or a rosbag2 bag')
     parser.add_argument('--params', type=Path, help='ROS 2 parameter YAML (default: '
                         f'${ROOT_ENV}/{DEFAULT_PARAMS})')
     parser.add_argument('--output', '-o', type=Path, required=True, help='output CSV file')
-    kind = parser.add_mutually_exclusive_group()
-    kind.add_argument('--envelope', dest='envelope', action='store_const', const=True,
-                      help='the EMG columns are MVC-normalised envelopes')
-    kind.add_argument('--raw-emg', dest='envelope', action='store_const', const=False,
-                      help='the EMG columns are raw EMG in V')
-    parser.add_argument('--columns', default='',
-                        help='trial field=column name overrides, e.g. emg_ta=TA,ankle_angle=angle')
+    add_trial_options(parser)
     parser.add_argument('--debug', action='store_true', help='show tracebacks')
     return parser
 
@@ -98,8 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and run :func:`predict`; on bad input print ``error: ...``, return 2."""
     def command(args) -> int:
         params = args.params if args.params is not None else default_params_path()
-        return predict(args.input, params, args.output, envelope=args.envelope,
-                       columns=parse_columns(args.columns) or None)
+        return predict(args.input, params, args.output, **trial_options(args))
     return run_command(build_parser(), command, argv)
 
 

@@ -59,7 +59,8 @@ class FitResult:
     message : str
         The minimiser's termination message.
     trials : list of dict
-        ``{'name', 'time_range', 'samples'}`` per trial used.
+        ``{'name', 'time_range', 'samples', 'channels'}`` per trial used (``channels``: what
+        the two EMG rows were read from, or None).
     """
 
     params: MskParameters
@@ -88,6 +89,7 @@ class FitResult:
             'iterations': self.iterations, 'wall_time': self.wall_time,
             'seconds_per_sample': self.seconds_per_sample, 'method': self.method,
             'seed': self.seed, 'message': self.message, 'trials': self.trials,
+            'emg_normalisation': self.params.emg.normalisation,
         }
 
     def summary(self) -> str:
@@ -98,8 +100,12 @@ class FitResult:
                  f'{self.wall_time:.1f} s ({self.seconds_per_sample * 1e9:.0f} ns per sample '
                  'and evaluation)']
         for trial in self.trials:
+            channels = f', EMG {" / ".join(trial["channels"])}' if trial['channels'] else ''
             lines.append(f'  trial {trial["name"]}: window {trial["time_range"]} s, '
-                         f'{trial["samples"]} samples')
+                         f'{trial["samples"]} samples{channels}')
+        if self.params.emg.normalisation != 'mvc':
+            lines.append(f'  EMG NOT MVC-normalised (emg.normalisation = '
+                         f'{self.params.emg.normalisation})')
         for name in self.free:
             spec = SPECS[name]
             note = f'  <- on the {self.on_bound[name]} bound' if name in self.on_bound else ''
@@ -210,4 +216,5 @@ def fit(trials: Sequence[Trial], ranges: Sequence[TimeRange], *,
         seconds_per_sample=wall_time / max(objective.evaluations, 1) / objective.samples,
         method=method, seed=seed, message=found.message,
         trials=[{'name': t.name, 'time_range': f'{t.time[w.start]:g}:{t.time[w.stop - 1]:g}',
-                 'samples': w.stop - w.start} for t, w in zip(trials, windows)])
+                 'samples': w.stop - w.start, 'channels': list(t.channels) if t.channels else None}
+                for t, w in zip(trials, windows)])

@@ -19,6 +19,9 @@ import yaml
 
 MUSCLES = ('dorsiflexor', 'plantarflexor')
 GEOMETRIES = ('paper', 'consistent')
+# What emg.mvc_* are: maximal voluntary contractions (II.B), or the peak of the trial itself
+# (calibrate --mvc-from-trial, for trials without an MVC recording: not MVC-normalised).
+NORMALISATIONS = ('mvc', 'trial_peak')
 # The section of the YAML file every node and tool reads (node-specific settings go under the
 # node's own name, which load_yaml ignores).
 YAML_SECTION = '/**'
@@ -141,6 +144,9 @@ SCHEMA: tuple[ParameterSpec, ...] = (
                   'MVC envelope value of the tibialis anterior channel (1 for envelopes)'),
     ParameterSpec('emg.mvc_plantarflexor', 1.0, 1e-9, 100.0, 'V',
                   'MVC envelope value of the medial gastrocnemius channel (1 for envelopes)'),
+    ParameterSpec('emg.normalisation', 'mvc', None, None, '',
+                  'what emg.mvc_* are: mvc (maximal contractions, II.B) or trial_peak (the '
+                  "trial's own peak: envelopes not MVC-normalised)", choices=NORMALISATIONS),
     ParameterSpec('activation.alpha', 0.9486, 0.0, 2.0, '', 'alpha of eq. 1'),
     ParameterSpec('activation.beta1', -0.056, -2.0, 2.0, '', 'beta_1 of eq. 1'),
     ParameterSpec('activation.beta2', 0.000627, -1.0, 1.0, '', 'beta_2 of eq. 1'),
@@ -189,6 +195,7 @@ class EmgParameters:
     envelope_window: float
     mvc_dorsiflexor: float
     mvc_plantarflexor: float
+    normalisation: str
 
 
 @dataclass(frozen=True)
