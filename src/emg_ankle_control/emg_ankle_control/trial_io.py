@@ -423,10 +423,12 @@ def _resolve(where: Path, field: str, given: str | None, candidates: tuple[str, 
     hint = f'name it with --columns {field}=COLUMN'
     if field == 'emg_gas':
         hint += ' or a combination, e.g. emg_gas=mean(GL_r,Sol_r)'
-    if field in OPENSIM_SUPPLY and not where.is_dir():
+    if field in OPENSIM_SUPPLY:
         column, what = OPENSIM_SUPPLY[field]
-        hint += (f'; or supply it from an OpenSim file beside {where.name}: put {where.name} and '
-                 f'the {what} (column {column.format(s=side)}) in one folder and give the folder')
+        what = f'the {what} (column {column.format(s=side)})'
+        hint += (f'; or add {what} to the folder' if where.is_dir() else
+                 f'; or supply it from an OpenSim file beside {where.name}: put {where.name} and '
+                 f'{what} in one folder and give the folder')
     raise TrialError(f'{where}: no {field} column: none of {", ".join(candidates)} in {files} '
                      f'({hint}; columns: {_listing(tables)})')
 
