@@ -1,4 +1,5 @@
-"""C3D files as trial streams: analog EMG and Vicon Plug-in Gait outputs, read with ezc3d.
+"""C3D files as trial streams: analog EMG and Vicon Plug-in Gait outputs, read with ezc3d
+(in a child process, ``c3d_parse``: a damaged file cannot crash the tool).
 
 A C3D file gives up to two streams on their own clocks (``trial_io`` puts them on the EMG time
 base like any other files):
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .c3d_parse import C3dParseError, parse
 from .trial_io import MIN_SAMPLES, Table, TrialError, check_rate
 
 # Analog units -> factor to V.
@@ -31,9 +33,8 @@ VOLTS = {'v': 1.0, 'mv': 1e-3, 'uv': 1e-6, 'µv': 1e-6, 'μv': 1e-6}
 NEWTON_METRES = {'nmm': 1e-3, 'nm': 1.0}
 
 
-def _values(group: dict, name: str, default=()):
-    entry = group.get(name)
-    return list(entry['value']) if entry is not None else list(default)
+def _values(group: dict, name: str, default=()) -> list:
+    return list(group.get(name, default))
 
 
 def _labels(group: dict) -> list[str]:
@@ -47,23 +48,21 @@ def _labels(group: dict) -> list[str]:
 
 def read_c3d(path: Path) -> list[Table]:
     """The analog and point streams of a C3D file (those it has), or TrialError naming it."""
-    import ezc3d  # imported here: only C3D trials need it
     if not path.exists():
         raise TrialError(f'{path}: no such file or directory')
     try:
-        c3d = ezc3d.c3d(str(path))
-    except Exception as error:  # noqa: BLE001 (ezc3d raises OSError, RuntimeError, ...)
-        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise TrialError(f'{path}: not a readable C3D file ({reason})') from None
-    parameters, header = c3d['parameters'], c3d['header']
-    point_rate = float(header['points']['frame_rate'])
+        c3d = parse(str(path))
+    except C3dParseError as error:
+        raise TrialError(f'{path}: not a readable C3D file ({error})') from None
+    parameters = c3d['parameters']
+    point_rate = c3d['point_rate']
     check_rate(str(path), point_rate, 'POINT:RATE = ')
-    start = int(header['points']['first_frame']) / point_rate
+    start = c3d['first_frame'] / point_rate
     tables = []
-    analog = _analog_table(path, parameters.get('ANALOG', {}), c3d['data']['analogs'], start)
+    analog = _analog_table(path, parameters.get('ANALOG', {}), c3d['analogs'], start)
     if analog is not None:
         tables.append(analog)
-    points = _point_table(path, parameters, c3d['data'], point_rate, start)
+    points = _point_table(path, parameters, c3d, point_rate, start)
     if points is not None:
         tables.append(points)
     if not tables:
@@ -100,11 +99,11 @@ def _analog_table(path: Path, group: dict, data: np.ndarray, start: float) -> Ta
                  time=start + np.arange(samples.shape[1]) / rate)
 
 
-def _point_table(path: Path, parameters: dict, data: dict, rate: float,
+def _point_table(path: Path, parameters: dict, c3d: dict, rate: float,
                  start: float) -> Table | None:
     group = parameters.get('POINT', {})
     labels = _labels(group)
-    points = np.asarray(data['points'], dtype=float)
+    points = np.asarray(c3d['points'], dtype=float)
     if points.size == 0:
         return None
     if points.ndim != 3 or points.shape[1] != len(labels):
@@ -114,7 +113,7 @@ def _point_table(path: Path, parameters: dict, data: dict, rate: float,
         raise TrialError(f'{path}: {points.shape[2]} frames, a trial needs at least '
                          f'{MIN_SAMPLES}')
     x = points[0].T.copy()  # (frames, labels)
-    residuals = data.get('meta_points', {}).get('residuals')
+    residuals = c3d['residuals']
     if residuals is not None and np.shape(residuals) == (1, *x.T.shape):
         x[np.asarray(residuals)[0].T < 0] = np.nan  # gaps
     moments = set(map(str.strip, _values(group, 'MOMENTS'))) or {
