@@ -200,3 +200,22 @@ def test_make_bags_turns_the_lab_trial_into_a_bag(lab, tmp_path, capsys):
     np.testing.assert_allclose(replayed.ankle_angle, read.ankle_angle, rtol=0, atol=1e-9)
     np.testing.assert_allclose(replayed.ankle_torque, read.ankle_torque, rtol=0, atol=1e-9)
     np.testing.assert_allclose(replayed.time, read.time - read.time[0], atol=1e-9)
+
+
+def test_calibrate_a_lumped_channel(lab, tmp_path, capsys):
+    root, *_ = lab
+    table = np.genfromtxt(root / 'mvc.csv', delimiter=',', names=True)
+    doubled = tmp_path / 'mvc2.csv'  # a second plantarflexor electrode, twice as strong
+    np.savetxt(doubled, np.column_stack([table['Time'], table['TA_r'], table['MG_r'],
+                                         2.0 * table['MG_r']]),
+               delimiter=',', header='Time,TA_r,MG_r,Sol_r', comments='', fmt='%.10g')
+    single, lumped = tmp_path / 'single.yaml', tmp_path / 'lumped.yaml'
+    assert run(calibrate_cli.main, [doubled, '--output', single, *COLUMNS], capsys)[0] == 0
+    code, out, err = run(calibrate_cli.main, [doubled, '--output', lumped, '--columns',
+                                              'emg_gas=mean(MG_r,Sol_r)'], capsys)
+    assert code == 0, err
+    assert 'envelope of mean(MG_r,Sol_r)' in out
+    # the envelope is linear in the rectified signal: mean(e, 2e) = 1.5 e, same peaks
+    assert load_yaml(lumped).emg.mvc_plantarflexor == pytest.approx(
+        1.5 * load_yaml(single).emg.mvc_plantarflexor, rel=1e-6)
+    assert load_yaml(lumped).emg.mvc_dorsiflexor == load_yaml(single).emg.mvc_dorsiflexor
