@@ -122,6 +122,7 @@ def test_the_fit_without_the_mvc_values_is_worse(lab, tmp_path, capsys):
                                       '--output', tmp_path / 'p.yaml', '--report', report,
                                       '--quiet', *FIXES], capsys)
     assert code == 0, err
+    assert err.startswith('fit: warning: raw EMG (trial) with the default emg.mvc_* = 1 V')
     # MVC 1 V: envelopes of about 1e-4, the muscles barely activate
     assert json.loads(report.read_text())['r2'] < 0.2
 
@@ -219,3 +220,13 @@ def test_calibrate_a_lumped_channel(lab, tmp_path, capsys):
     assert load_yaml(lumped).emg.mvc_plantarflexor == pytest.approx(
         1.5 * load_yaml(single).emg.mvc_plantarflexor, rel=1e-6)
     assert load_yaml(lumped).emg.mvc_dorsiflexor == load_yaml(single).emg.mvc_dorsiflexor
+
+
+def test_raw_emg_with_the_default_mvc_values_is_warned_about(lab, tmp_path, capsys):
+    root, *_ = lab
+    from rosgraph import CONFIG
+    code, _, err = run(predict_cli.main, [root / 'trial', '--params', CONFIG / 'msk_params.yaml',
+                                          *COLUMNS, '-o', tmp_path / 'p.csv'], capsys)
+    assert code == 0
+    assert err == ('predict: warning: raw EMG (trial) with the default emg.mvc_* = 1 V, not '
+                   'calibrated: run calibrate and give its YAML with --params\n')

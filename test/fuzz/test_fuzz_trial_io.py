@@ -132,8 +132,9 @@ def test_predict_on_damaged_csv_exits_2_with_one_error_line(work, data, raw):
     path.write_bytes(data)
     argv = [str(path), '--params', str(PARAMS), '--output', str(output)]
     status, stderr = _predict(argv + (['--raw-emg'] if raw else ['--envelope']))
-    if status == 0:
-        assert stderr == ''
+    if status == 0:  # at most the warning that raw EMG meets uncalibrated MVC values
+        assert stderr == '' or (raw and stderr.startswith('predict: warning: raw EMG')
+                                and stderr.count('\n') == 1), stderr
         assert output.read_text().startswith('time,')
     else:
         assert status == 2

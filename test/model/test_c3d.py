@@ -100,6 +100,7 @@ def test_predict_on_a_c3d_file(tmp_path, capsys):
     argv = [str(tmp_path / 'walk.c3d'), '--params', str(CONFIG / 'msk_params.yaml'),
             '--columns', 'emg_gas=GL_r', '-o', str(tmp_path / 'out.csv')]
     assert predict.main(argv) == 0
+    assert capsys.readouterr().err.startswith('predict: warning: raw EMG (walk) with the default')
     table = np.genfromtxt(tmp_path / 'out.csv', delimiter=',', names=True)
     assert table['time'][1] == pytest.approx(1 / ANALOG_RATE) and len(table) == 5981
     write_c3d(tmp_path / 'emg.c3d', angles=False)

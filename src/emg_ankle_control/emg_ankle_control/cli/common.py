@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Callable, Sequence
 
+from ..model.parameters import SPECS, MskParameters
+from ..trial import Trial
 from ..trial_io import SIDES, parse_columns
 
 
@@ -43,6 +45,16 @@ def add_trial_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--side', choices=SIDES, default='r',
                         help='side of the default column names: tib_ant_r, ankle_angle_r, '
                         'RAnkleAngles, ... (default r)')
+
+
+def warn_if_uncalibrated(tool: str, trials: Sequence[Trial], params: MskParameters) -> None:
+    """One ``warning:`` line on stderr when raw EMG meets the default MVC values (1 V, not a
+    calibration): the envelopes would be about 1e-4 and the muscles barely active."""
+    defaults = (SPECS['emg.mvc_dorsiflexor'].default, SPECS['emg.mvc_plantarflexor'].default)
+    raw = [trial.name for trial in trials if not trial.is_envelope]
+    if raw and (params.emg.mvc_dorsiflexor, params.emg.mvc_plantarflexor) == defaults:
+        print(f'{tool}: warning: raw EMG ({", ".join(raw)}) with the default emg.mvc_* = 1 V, '
+              'not calibrated: run calibrate and give its YAML with --params', file=sys.stderr)
 
 
 def trial_options(args: argparse.Namespace) -> dict:

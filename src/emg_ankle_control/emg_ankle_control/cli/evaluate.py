@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import add_trial_options, run_command, trial_options
+from .common import add_trial_options, run_command, trial_options, warn_if_uncalibrated
 from ..evaluation.errors import EvaluationError
 from ..evaluation.figures import save_comparison_figure
 from ..evaluation.offline import TorqueEvaluation, evaluate_torque, markdown_table, pool_by_task
@@ -79,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
                   else parse_time_range(args.eval_range, field='--eval-range'))
     trials = [load_trial(path, params=params, require=REQUIRED_FOR_TORQUE, **trial_options(args))
               for path in args.trials]
+    warn_if_uncalibrated('evaluate', trials, params)
     evaluations = [evaluate_trial(trial, params, args.task, eval_range) for trial in trials]
     tasks = pool_by_task(evaluations)
     table = markdown_table(evaluations + [t for t in tasks if len(evaluations) > len(tasks)])

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .common import add_trial_options, run_command, trial_options
+from .common import add_trial_options, run_command, trial_options, warn_if_uncalibrated
 from ..evaluation.windows import WHOLE, fraction_ranges, parse_time_range
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
@@ -82,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     base = MskParameters.default() if args.params is None else load_yaml(args.params)
     trials = [load_trial(path, params=base, require=REQUIRED_FOR_TORQUE, **trial_options(args))
               for path in args.trials]
+    warn_if_uncalibrated('fit', trials, base)
     if args.fit_fraction is not None:
         ranges = [fraction_ranges(t.time, args.fit_fraction)[0] for t in trials]
     elif args.train_range is not None:

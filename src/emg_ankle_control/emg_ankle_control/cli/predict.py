@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .common import add_trial_options, run_command, trial_options
+from .common import add_trial_options, run_command, trial_options, warn_if_uncalibrated
 from ..model import MskParameters, load_yaml, predict_batch
 from ..model.msk import MskResult, MuscleState
 from ..model.parameters import MUSCLES
@@ -69,6 +69,7 @@ def predict(input_path: Path, params_path: Path, output: Path, **reading) -> int
     raises ValueError on bad input."""
     params: MskParameters = load_yaml(params_path)
     trial = load_trial(input_path, params=params, **reading)
+    warn_if_uncalibrated('predict', [trial], params)
     result = predict_batch(params, trial.sample_rate, trial.emg_ta, trial.emg_gas,
                            trial.ankle_angle, envelope=trial.is_envelope)
     write_csv(output, prediction_table(trial, result))
