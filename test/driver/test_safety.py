@@ -520,3 +520,72 @@ def test_invariants_under_random_events(sequence):
         else:
             assert output.torque_to_send == 0.0
             last_sent, last_sent_t = 0.0, t
+
+
+# -- soft range of motion ----------------------------------------------------------------------
+def test_soft_limit_leaves_the_command_alone_outside_the_walls():
+    for angle in (0.0, LIMITS.max_ankle_angle - LIMITS.soft_limit_margin - 0.01,
+                  LIMITS.min_ankle_angle + LIMITS.soft_limit_margin + 0.01):
+        for command in (-80.0, 0.0, 35.0):
+            assert safety.soft_limit_torque(command, angle, 0.0, LIMITS) == command
+
+
+@pytest.mark.parametrize('limit, outward', [(LIMITS.max_ankle_angle, 1.0),
+                                            (LIMITS.min_ankle_angle, -1.0)])
+def test_soft_limit_removes_the_push_and_pushes_back(limit, outward):
+    wall = LIMITS.soft_limit_stiffness * LIMITS.soft_limit_margin
+    # at the limit, at rest: none of a push toward it is left, the spring pushes back
+    for push in (5.0, 60.0, 120.0):
+        assert safety.soft_limit_torque(outward * push, limit, 0.0, LIMITS) == \
+            pytest.approx(-outward * wall)
+    # a command away from the limit is kept, and added to
+    assert safety.soft_limit_torque(-outward * 30.0, limit, 0.0, LIMITS) == \
+        pytest.approx(-outward * (30.0 + wall))
+    # half way in: half the push is left; moving toward the limit adds the damper
+    half = limit - outward * LIMITS.soft_limit_margin / 2
+    at_rest = safety.soft_limit_torque(outward * 40.0, half, 0.0, LIMITS)
+    assert at_rest == pytest.approx(outward * (20.0 - wall / 2))
+    moving = safety.soft_limit_torque(outward * 40.0, half, outward * 1e-6, LIMITS)
+    assert outward * moving < outward * at_rest
+
+
+def _free_foot_push(push: float, seconds: float = 4.0) -> tuple[float, int]:
+    """The simulated free foot (no person) under a command ramped to ``push`` N*m in 1 s and
+    held, through the supervisor: state frames at 500 Hz, commands at 100 Hz, frames delayed
+    2 ms. Returns the angle farthest toward the push and the latched faults."""
+    from vsem_driver.sim_model import SimParameters, SimulatedVsem
+    supervisor = enabled_supervisor()
+    sim = SimulatedVsem(SimParameters())
+    step = sim.parameters.step
+    pending, reference, enabled, farthest = [], 0.0, False, 0.0
+    for k in range(1, int(seconds / step)):
+        t = k * step
+        sim.step(reference, enabled)
+        if k % 4 == 0:
+            measured = sim.measure()
+            supervisor.on_device_heartbeat(t)
+            output = supervisor.on_device_state(t, measured.angle, measured.velocity)
+            if output.torque_frame or not output.enable:
+                pending.append((t + 0.002, output.torque_to_send, output.enable))
+        if k % 20 == 0:
+            output = supervisor.on_command(t, push * min(t, 1.0), age=0.005)
+            pending.append((t + 0.002, output.torque_to_send, output.enable))
+        while pending and pending[0][0] <= t:
+            _, reference, enabled = pending.pop(0)
+        farthest = max(farthest, sim.angle) if push > 0 else min(farthest, sim.angle)
+    return farthest, supervisor.faults
+
+
+@pytest.mark.parametrize('push', [20.0, -20.0, 30.0, -30.0])
+def test_soft_limit_holds_a_push_on_the_simulated_free_foot(push):
+    """Statically the free foot (40 N*m/rad) would go to push / 40 = 0.5-0.75 rad: beyond the
+    range of motion. The wall stops it inside."""
+    farthest, faults = _free_foot_push(push)
+    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
+    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
+    assert abs(wall) < abs(farthest) < abs(limit) and faults == 0, farthest
+
+
+def test_a_push_beyond_what_the_wall_holds_latches_the_hard_limit():
+    farthest, faults = _free_foot_push(60.0)
+    assert farthest > LIMITS.max_ankle_angle and faults & safety.FAULT_RANGE_OF_MOTION

@@ -191,21 +191,17 @@ def soft_limit_torque(command: float, angle: float, velocity: float,
     """
     margin = limits.soft_limit_margin
     predicted = angle + velocity * limits.soft_limit_lookahead
-    upper = limits.max_ankle_angle - margin
-    lower = limits.min_ankle_angle + margin
-    if predicted > upper:
-        depth = predicted - upper
-        keep = max(0.0, 1.0 - depth / margin)
-        return (keep * max(command, 0.0) + min(command, 0.0)
-                - limits.soft_limit_stiffness * depth
-                - limits.soft_limit_damping * max(velocity, 0.0))
-    if predicted < lower:
-        depth = lower - predicted
-        keep = max(0.0, 1.0 - depth / margin)
-        return (keep * min(command, 0.0) + max(command, 0.0)
-                + limits.soft_limit_stiffness * depth
-                - limits.soft_limit_damping * min(velocity, 0.0))
-    return command
+    # +1 toward the upper limit, -1 toward the lower one: the nearer limit's direction
+    outward = 1.0 if 2 * predicted > limits.max_ankle_angle + limits.min_ankle_angle else -1.0
+    limit = limits.max_ankle_angle if outward > 0 else limits.min_ankle_angle
+    depth = outward * (predicted - limit) + margin   # > 0: inside the wall
+    if depth <= 0.0:
+        return command
+    keep = max(0.0, 1.0 - depth / margin)
+    pushing = max(outward * command, 0.0)   # the part of the command toward the limit
+    holding = min(outward * command, 0.0)
+    return outward * (keep * pushing + holding - limits.soft_limit_stiffness * depth
+                      - limits.soft_limit_damping * max(outward * velocity, 0.0))
 
 
 @dataclass(frozen=True)
