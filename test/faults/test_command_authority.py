@@ -192,7 +192,11 @@ def _publish(vsem, sequence: int, stamp_ns: int, torque: float, frame_id: str) -
 
 @pytest.mark.parametrize('attack', ['unsigned', 'forged', 'replayed'])
 def test_refused_command_is_never_sent(vsem_factory, key_file, attack):
-    vsem = vsem_factory(driver_args=('-p', f'command_key_file:={key_file}'))
+    # the stream stops while the attack is set up: a watchdog of 1 s, so that a stall of the
+    # loaded machine there is not a stream stall (the watchdog is not what this test is about)
+    vsem = vsem_factory(driver_args=('-p', f'command_key_file:={key_file}',
+                                     '-p', 'safety.command_timeout:=1.0',
+                                     '-p', 'safety.ride_through_max_stall:=2.0'))
     key = command_auth.load_key(key_file)
     vsem.command_key = key
     _enabled_stream(vsem)
