@@ -50,7 +50,13 @@ def spin_until_shutdown(node: Node, executor=None, stop: threading.Event | None 
     executor = executor or make_executor(context=node.context)
     executor.add_node(node)
     try:
-        while node.context.ok() and not (stop is not None and stop.is_set()):
+        while node.context.ok():
+            if stop is not None and stop.is_set():
+                # between two spin_once calls no callback runs: the context goes now, and the
+                # executor is shut down on a closed context (its proven order, as after a
+                # signal with rclpy's own handler)
+                rclpy.try_shutdown(context=node.context)
+                break
             try:
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             except RuntimeError:
@@ -68,10 +74,10 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     """``main()`` of every node: init, build, spin, and stop cleanly on Ctrl-C / SIGTERM.
 
     SIGINT and SIGTERM only ask the spin loop to end (rclpy's own handler is off): the callback
-    that runs then finishes with a valid context, the node is destroyed (the driver sends its
-    safe state), and only then is the context shut down. With rclpy's handler the context went
-    away under a running callback, whose next ``publish()`` failed with a FATAL log and a stack
-    trace ("publisher's context is invalid").
+    that runs then finishes with a valid context, the context is shut down between two
+    ``spin_once`` calls, and the node is destroyed (the driver sends its safe state on CAN).
+    With rclpy's handler the context went away under a running callback, whose next
+    ``publish()`` failed with a FATAL log and a stack trace ("publisher's context is invalid").
 
     A ``NodeConfigurationError`` raised while building the node is printed as one line on
     stderr (no traceback) and the process exits with status 2.
