@@ -69,7 +69,11 @@ def assert_safe_state_within_watchdog(vsem, t_fault: float, fault_bit: int) -> N
     assert_torque_frames_within_limits(vsem)
 
 
-def test_closed_loop_torque_profile(vsem):
+def test_closed_loop_torque_profile(vsem_factory):
+    # a 1 s watchdog: a stall of this test process's command stream (200 ms seen in a run) is
+    # not a stream stall here; frame-by-frame tracking is what this test is about
+    vsem = vsem_factory(driver_args=('-p', 'safety.command_timeout:=1.0',
+                                     '-p', 'safety.ride_through_max_stall:=2.0'))
     # N*m, Hz: the angle stays within the range of motion; well below the joint's resonance
     amplitude, frequency = 8.0, 0.5
 
