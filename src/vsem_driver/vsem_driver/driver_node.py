@@ -111,6 +111,11 @@ def error_frame_text(message: can.Message) -> str:
             f'({", ".join(classes) or "unspecified"})')
 
 
+def _stamp_ns(msg: AnkleTorque) -> int:
+    """The command's ``header.stamp`` in ns (0: not stamped)."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 class VsemDriverNode(LifecycleNode):
     """The lifecycle driver: torque commands in, CAN frames out, device state published."""
 
@@ -162,7 +167,6 @@ class VsemDriverNode(LifecycleNode):
         self._output = TorqueOutput(0.0, False, 0, '')
         self._reported_faults = 0
         self._reported_stall = ''
-        self._publish_diagnostics_soon = False
         self._next_heartbeat = 0.0
         self._next_diagnostics = 0.0
 
@@ -352,12 +356,11 @@ class VsemDriverNode(LifecycleNode):
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
             counter = self._torque_counter
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = _stamp_ns(msg)
             age = (self.get_clock().now().nanoseconds - stamp) * 1e-9 if stamp else None
             self._apply(now, self._supervisor.on_command(now, msg.torque, age))
             frame_sent = self._torque_counter != counter
         if frame_sent and self._publish_latency:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             self._relay.put('latency',
                             Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
 
@@ -378,7 +381,7 @@ class VsemDriverNode(LifecycleNode):
         stamp raises :class:`StaleCommandError`."""
         if self._verifier is None:
             return ''
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = _stamp_ns(msg)
         try:
             self._verifier.verify(msg.sequence, stamp, msg.torque, msg.header.frame_id,
                                   self.get_clock().now().nanoseconds)
@@ -507,13 +510,13 @@ class VsemDriverNode(LifecycleNode):
 
     def _apply(self, now: float, output: TorqueOutput) -> None:
         """Make the device do what ``output`` says: enable / safe-state frames, torque frame."""
-        if output.stall != self._reported_stall:
+        stall_changed = output.stall != self._reported_stall
+        if stall_changed:
             if output.stall:
                 self.get_logger().warning(f'safe state, not latched: {output.stall}')
             elif not output.faults:
                 self.get_logger().info('stream back: torque resumes from zero at the rate limit')
             self._reported_stall = output.stall
-            self._publish_diagnostics_soon = True
         torque_frame = output.torque_frame
         if output.enable:
             if not self._enable_sent:
@@ -529,8 +532,7 @@ class VsemDriverNode(LifecycleNode):
             self._send_safe_state(now)
             output = self._supervisor.tick(now)
         self._output = output
-        if self._publish_diagnostics_soon:
-            self._publish_diagnostics_soon = False
+        if stall_changed:
             self._publish_diagnostics()
             self._publish_state()
         if output.faults != self._reported_faults:
