@@ -45,20 +45,23 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
     received = {'raw': [], 'activation': [], 'torque': []}
     probe = ros_graph.node()
     probe.create_subscription(EmgSamples, '/emg/raw', received['raw'].append, PROBE_QOS)
-    probe.create_subscription(MuscleActivation, '/emg/activation', received['activation'].append,
-                              PROBE_QOS)
-    probe.create_subscription(AnkleTorque, '/ankle/torque_command', received['torque'].append,
-                              PROBE_QOS)
+    recorders = [probe.create_subscription(MuscleActivation, '/emg/activation',
+                                           received['activation'].append, PROBE_QOS),
+                 probe.create_subscription(AnkleTorque, '/ankle/torque_command',
+                                           received['torque'].append, PROBE_QOS)]
     common = ('--ros-args', '--params-file', str(PARAMS))
     ros_graph.start('emg_ankle_control', 'msk_node', *common,
                     '-p', 'angle_source:=intact', '-p', 'angle_sync:=stamp',
                     '-p', 'max_angle_age:=1.0')
     ros_graph.start('emg_ankle_control', 'activation_node', *common)
     # every link of the chain is discovered before the recording starts (then, reliable QoS
-    # delivers every message); the acquisition also waits for its own subscribers: the probe
-    # and activation_node on /emg/raw, msk_node on /intact/joint_states
-    assert ros_graph.spin_until(lambda: probe.count_subscribers('/emg/activation') >= 2
-                                and probe.count_publishers('/ankle/torque_command') >= 1
+    # delivers every message): the probe's recorders of /emg/activation and
+    # /ankle/torque_command are matched to their publishers (a graph-level count is not a match:
+    # a fresh-clone CI run once lost the first 642 activations that way), msk_node is seen on
+    # /emg/activation and /intact/joint_states; the acquisition waits for its own subscribers
+    # (the probe and activation_node on /emg/raw, msk_node on /intact/joint_states)
+    assert ros_graph.spin_until(lambda: all(r.get_publisher_count() >= 1 for r in recorders)
+                                and probe.count_subscribers('/emg/activation') >= 2
                                 and probe.count_subscribers('/intact/joint_states') >= 1,
                                 timeout=20.0), 'the graph did not connect'
     ros_graph.spin_for(0.5)
