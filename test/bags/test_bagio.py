@@ -140,15 +140,20 @@ def test_read_trial_of_the_synthetic_bags(name):
 
 
 def test_synthetic_bag_holds_the_generator_output():
-    """bags/sit_to_stand is generate_trial(seed of make_bags): raw EMG exact, angle and torque
-    interpolated from 100 Hz."""
+    """bags/sit_to_stand is generate_trial(seed of make_bags): raw EMG to the last bits, angle
+    and torque interpolated from 100 Hz.
+
+    The bag was generated on another computer: numpy's and scipy's SIMD code paths differ by an
+    ulp or so between CPUs (Intel against AMD: 9e-11 relative, 9e-18 V), so "exact" is a
+    relative 1e-9 here, far below any EMG resolution.
+    """
     seed = make_bags.DEFAULT_SEED + make_bags.SYNTHETIC_BAGS.index('sit_to_stand')
     truth = generate_trial('sit_to_stand', seed)
     trial = bagio.read_trial(BAGS / 'sit_to_stand')
     n = len(trial)
     assert len(truth.time) - n < 2000 / make_bags.KINEMATICS_RATE
-    np.testing.assert_array_equal(trial.emg_ta, truth.emg[0, :n])
-    np.testing.assert_array_equal(trial.emg_gas, truth.emg[1, :n])
+    np.testing.assert_allclose(trial.emg_ta, truth.emg[0, :n], rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(trial.emg_gas, truth.emg[1, :n], rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(trial.time, truth.time[:n], atol=1e-9)
     np.testing.assert_allclose(trial.ankle_angle, truth.ankle_angle[:n], atol=2e-4)
     np.testing.assert_allclose(trial.ankle_torque, truth.ankle_torque[:n], atol=0.05)
