@@ -8,10 +8,12 @@ services; ``spin_until`` spins it until a condition holds or a deadline passes.
 """
 from __future__ import annotations
 
+import fcntl
 import itertools
 import os
 import signal
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable
@@ -26,14 +28,40 @@ CONFIG = ROOT / 'config'
 # The real walking trial, in the repository (data/ceinms-rt-subject06-walk36/SOURCE.md).
 REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
 
-# Domain ids 1..100 (Fast DDS ports stay valid there); a run-wide base from scripts/test.sh keeps
-# concurrent test runs apart, the counter keeps the tests of one run apart.
+# Domain ids 1..100 (Fast DDS ports stay valid there). Each id in use is reserved with an
+# exclusive lock on a file of a machine-wide folder, so test runs that share the machine (a
+# second checkout, a soak) never share a domain: with the loopback profile every participant of
+# a domain on this host discovers every other one, and a second graph's messages would be taken
+# for the test's own. The run-wide base from scripts/test.sh only spreads the first choices.
 _BASE = int(os.environ.get('EMG_ANKLE_TEST_DOMAIN_BASE', os.getpid() % 50))
 _COUNTER = itertools.count()
+_DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'emg-ankle-ros-domains'
+_RESERVED: dict[int, object] = {}
 
 
 def next_domain_id() -> int:
-    return 1 + (_BASE + next(_COUNTER)) % 100
+    """Reserve a domain id no other process of this machine holds (until
+    :func:`release_domain_id`, or the end of this process)."""
+    _DOMAIN_LOCKS.mkdir(exist_ok=True)
+    for _ in range(100):
+        domain_id = 1 + (_BASE + next(_COUNTER)) % 100
+        if domain_id in _RESERVED:
+            continue
+        lock = open(_DOMAIN_LOCKS / f'{domain_id}.lock', 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        _RESERVED[domain_id] = lock
+        return domain_id
+    raise RuntimeError(f'all ROS domain ids 1-100 are reserved ({_DOMAIN_LOCKS})')
+
+
+def release_domain_id(domain_id: int) -> None:
+    lock = _RESERVED.pop(domain_id, None)
+    if lock is not None:
+        lock.close()   # closing the file releases its lock
 
 
 def executable(package: str, name: str) -> Path:
@@ -143,10 +171,13 @@ class RosGraph:
         self.spin_until(lambda: False, seconds, check=check)
 
     def close(self) -> None:
-        for name in reversed(list(self.processes)):   # the last started (the users) first
-            self.stop(name)
-        for node in self._nodes:
-            node.destroy_node()
-        if self._context is not None:
-            self._executor.shutdown()
-            self._context.try_shutdown()
+        try:
+            for name in reversed(list(self.processes)):   # the last started (the users) first
+                self.stop(name)
+            for node in self._nodes:
+                node.destroy_node()
+            if self._context is not None:
+                self._executor.shutdown()
+                self._context.try_shutdown()
+        finally:
+            release_domain_id(self.domain_id)
