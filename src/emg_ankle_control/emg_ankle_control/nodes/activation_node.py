@@ -37,7 +37,7 @@ from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.nodes.common import (
     DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS, TOPIC_ACTIVATION, TOPIC_RAW_EMG,
     Health, ModelParameterGuard, declare_model_parameters, declare_node_parameters,
-    refuse_unknown_overrides)
+    float64_sequence, refuse_unknown_overrides)
 from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
 from emg_ankle_msgs.srv import CalibrateMvc
 from vsem_driver.runtime import NodeConfigurationError, run_node
@@ -166,21 +166,23 @@ class ActivationNode(Node):
             self.health.count('malformed_packets')
             return
         self._ensure_filters(msg.sample_rate)
-        if not msg.is_envelope and self.quality is not None:
-            self._report_quality(self.quality.process(block))
         envelope = block if msg.is_envelope else self.emg_processor.process(block)
         neural, activation = self.activation_dynamics.process(envelope)
         out = MuscleActivation(header=msg.header, sequence=msg.sequence,
                                sample_rate=msg.sample_rate,
                                samples_per_channel=msg.samples_per_channel)
-        out.envelope_dorsiflexor = envelope[0].tolist()
-        out.envelope_plantarflexor = envelope[1].tolist()
-        out.neural_dorsiflexor = neural[0].tolist()
-        out.neural_plantarflexor = neural[1].tolist()
-        out.activation_dorsiflexor = activation[0].tolist()
-        out.activation_plantarflexor = activation[1].tolist()
+        out.envelope_dorsiflexor = float64_sequence(envelope[0])
+        out.envelope_plantarflexor = float64_sequence(envelope[1])
+        out.neural_dorsiflexor = float64_sequence(neural[0])
+        out.neural_plantarflexor = float64_sequence(neural[1])
+        out.activation_dorsiflexor = float64_sequence(activation[0])
+        out.activation_plantarflexor = float64_sequence(activation[1])
         self.publisher.publish(out)
         self.health.count('packets')
+        # the quality watch only reports (on /diagnostics): it runs after the publish, off the
+        # path of the torque command (about 140 us per 10-sample packet)
+        if not msg.is_envelope and self.quality is not None:
+            self._report_quality(self.quality.process(block))
 
     def _check_clock(self, msg: EmgSamples) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
