@@ -5,18 +5,26 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from emg_ankle_control.evaluation.segmentation import heel_strikes, repetition_average
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model.parameters import MskParameters
 from emg_ankle_control.synthetic import (TASKS, Contamination, SyntheticError,
                                          generate_mvc_recording, generate_trial)
 
-# Documented ranges (docs/synthetic_subject.md, "Tasks"): angle in deg, torque in N m, per leg.
+# Documented ranges (docs/synthetic_subject.md, "Tasks"): angle in deg, torque in N m, largest
+# vertical GRF in body weights, per leg.
 RANGES = {
-    'sit_to_stand': {'angle': (0.0, 20.0), 'torque': (-55.0, 12.0), 'peak_pf': (-55.0, -30.0)},
-    'standing_on_toes': {'angle': (-35.0, 5.0), 'torque': (-70.0, 0.0), 'peak_pf': (-70.0, -45.0)},
-    'squatting': {'angle': (0.0, 35.0), 'torque': (-50.0, 0.0), 'peak_pf': (-50.0, -28.0)},
-    'seated': {'angle': (-40.0, 20.0), 'torque': (-3.0, 3.0), 'peak_pf': (-3.0, 3.0)},
+    'sit_to_stand': {'angle': (0.0, 20.0), 'torque': (-55.0, 12.0), 'peak_pf': (-55.0, -30.0),
+                     'grf': 1.0},
+    'standing_on_toes': {'angle': (-35.0, 5.0), 'torque': (-70.0, 0.0), 'peak_pf': (-70.0, -45.0),
+                         'grf': 1.0},
+    'squatting': {'angle': (0.0, 35.0), 'torque': (-50.0, 0.0), 'peak_pf': (-50.0, -28.0),
+                  'grf': 1.0},
+    'seated': {'angle': (-40.0, 20.0), 'torque': (-3.0, 3.0), 'peak_pf': (-3.0, 3.0), 'grf': 1.0},
+    'walking': {'angle': (-25.0, 15.0), 'torque': (-140.0, 12.0), 'peak_pf': (-140.0, -90.0),
+                'grf': 1.4},
 }
+BODY_WEIGHT = 75 * 9.81
 
 
 @pytest.fixture(scope='module')
@@ -54,7 +62,8 @@ def test_task_duration_rate_and_documented_ranges(trials, task):
     assert low <= trial.ankle_torque.min() and trial.ankle_torque.max() <= high
     low, high = RANGES[task]['peak_pf']
     assert low <= trial.ankle_torque.min() <= high
-    assert np.all(trial.grf_vertical >= 0.0) and trial.grf_vertical.max() < 75 * 9.81
+    assert np.all(trial.grf_vertical >= 0.0)
+    assert trial.grf_vertical.max() < RANGES[task]['grf'] * BODY_WEIGHT
     assert trial.metadata['emg_ankle.synthetic'] == 'true'
     assert trial.metadata['emg_ankle.task'] == task
     # raw EMG in the mV range, in volts
@@ -62,7 +71,7 @@ def test_task_duration_rate_and_documented_ranges(trials, task):
     np.testing.assert_allclose(trial.ankle_velocity, np.gradient(trial.ankle_angle, trial.time))
 
 
-@pytest.mark.parametrize('task', ['sit_to_stand', 'standing_on_toes', 'squatting'])
+@pytest.mark.parametrize('task', ['sit_to_stand', 'standing_on_toes', 'squatting', 'walking'])
 def test_plantarflexor_drive_follows_plantarflexion_torque(trials, task):
     trial = trials[task]
     assert np.corrcoef(trial.envelope[1], -trial.ankle_torque)[0, 1] > 0.8
@@ -74,6 +83,29 @@ def test_dorsiflexor_drive_rises_with_dorsiflexion_torque(trials):
     dorsiflexing = trial.ankle_torque > 3.0
     assert dorsiflexing.any()
     assert trial.envelope[0][dorsiflexing].mean() > 2 * trial.envelope[0][~dorsiflexing].mean()
+
+
+def test_walking_strides_and_the_two_bursts_of_the_tibialis_anterior(trials):
+    """1.0 m/s treadmill gait: ~1.1 s strides, stance ~62 %, push-off after the plantarflexor
+    moment peak at ~50 %; the TA is active at loading (lowering the foot) and in swing (foot
+    clearance), quieter in mid-stance; the GAS drive is clipped at MVC in few samples."""
+    trial = trials['walking']
+    strikes = heel_strikes(trial.grf_vertical)
+    assert len(strikes) == 30   # one per stride
+    assert np.median(np.diff(trial.time[strikes])) == pytest.approx(1.1, abs=0.05)
+    boundaries = np.r_[strikes, len(trial.time) - 1]
+    stride = {name: repetition_average(values, boundaries).mean for name, values in (
+        ('grf', trial.grf_vertical), ('torque', trial.ankle_torque),
+        ('angle', np.rad2deg(trial.ankle_angle)), ('ta', trial.envelope[0]))}
+    stance = np.flatnonzero(stride['grf'] > 20.0)
+    assert 58 <= stance[-1] <= 64
+    assert 45 <= np.argmin(stride['torque']) <= 55
+    assert 60 <= np.argmin(stride['angle']) <= 68 and stride['angle'].min() < -15.0
+    assert stride['grf'][5:25].max() > BODY_WEIGHT and stride['grf'][40:55].max() > BODY_WEIGHT
+    mid_stance = stride['ta'][20:45].mean()
+    assert stride['ta'][:12].max() > 2 * mid_stance      # loading response
+    assert stride['ta'][62:85].max() > 2 * mid_stance    # swing
+    assert np.mean(trial.envelope[1] >= 1.0) < 0.02
 
 
 def test_raw_emg_spectrum_median_frequency(trials):
@@ -117,7 +149,7 @@ def test_envelope_of_the_paper_pipeline_tracks_the_ground_truth(trials):
 
 
 @pytest.mark.parametrize('kwargs, message', [
-    ({'task': 'walking'}, "task = 'walking' is not one of"),
+    ({'task': 'running'}, "task = 'running' is not one of"),
     ({'sample_rate': 500.0}, 'sample_rate = 500 Hz is outside [1000, 20000] Hz'),
     ({'repetitions': 0}, 'repetitions = 0 is outside [1, 50]'),
     ({'contamination': Contamination(mains_frequency=55.0)}, 'mains_frequency = 55 Hz'),

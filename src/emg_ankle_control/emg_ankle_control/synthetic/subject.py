@@ -1,8 +1,9 @@
 """The virtual subject: seeded synthetic trials of the paper's tasks and an MVC calibration.
 
 No public recording of sit-to-stand, standing on toes, squatting or the seated task with raw EMG
-exists, so they are generated (docs/synthetic_subject.md): kinematics and kinetics from
-``tasks``, muscle drive and raw EMG from ``emg``. The same arguments give identical arrays.
+exists, so they are generated (docs/synthetic_subject.md), and so is the subject's own walking,
+on which its model is fitted (paper II.E): kinematics and kinetics from ``tasks``, muscle drive
+and raw EMG from ``emg``. The same arguments give identical arrays.
 """
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from . import emg, tasks
 DEFAULT_SAMPLE_RATE = 2000.0  # Hz
 MIN_SAMPLE_RATE = 1000.0      # Hz: the EMG band reaches 450 Hz
 MAX_SAMPLE_RATE = 20000.0
-DEFAULT_REPETITIONS = {'sit_to_stand': 5, 'standing_on_toes': 6, 'squatting': 6, 'seated': 7}
+DEFAULT_REPETITIONS = {'sit_to_stand': 5, 'standing_on_toes': 6, 'squatting': 6, 'seated': 7,
+                       'walking': 30}  # walking: strides
 MAX_REPETITIONS = 50
 MVC_TASK = 'mvc_calibration'
 GENERATOR = 'emg_ankle_control.synthetic'
@@ -108,13 +110,14 @@ def generate_trial(task: str, seed: int, sample_rate: float = DEFAULT_SAMPLE_RAT
     Parameters
     ----------
     task : str
-        ``sit_to_stand``, ``standing_on_toes``, ``squatting`` or ``seated``.
+        ``sit_to_stand``, ``standing_on_toes``, ``squatting``, ``seated`` or ``walking``.
     seed : int
         Seed of ``numpy.random.default_rng``; the same arguments give identical arrays.
     sample_rate : float
         EMG (and every other array's) sample rate, Hz, in [1000, 20000].
     repetitions : int, optional
-        Number of repetitions, 1-50 (default: ``DEFAULT_REPETITIONS[task]``, 20-40 s).
+        Number of repetitions (strides for walking), 1-50 (default:
+        ``DEFAULT_REPETITIONS[task]``, 20-40 s).
     contamination : Contamination
         Noise, motion artefact and mains (``mains_frequency=60`` for 60 Hz countries).
     variability : float

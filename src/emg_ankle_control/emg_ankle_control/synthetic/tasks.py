@@ -35,23 +35,30 @@ class Keyframe:
     ``angle_deg``: clinical ankle angle (deg, + dorsiflexion); ``torque``: inverse-dynamics ankle
     torque (N m, + dorsiflexion; ignored for non-weight-bearing tasks, whose torque is the foot's
     own dynamics); ``grf``: vertical ground reaction force under this foot as a fraction of body
-    weight.
+    weight. A quantity given as None has no knot at this keyframe: it moves on from its previous
+    knot to its next one without stopping (in walking the angle, the torque and the force each
+    reach their extremes at other phases of the stride).
     """
 
     duration: float
-    angle_deg: float
-    torque: float
-    grf: float
+    angle_deg: float | None
+    torque: float | None
+    grf: float | None
 
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """Keyframes of one repetition (the first is the rest posture) and the muscle-drive settings.
+    """Keyframes of one repetition (the first, the rest posture, gives every quantity) and the
+    muscle-drive settings.
 
     ``weight_bearing`` False: the foot is free (seated, paper Fig. 3); the torque is then computed
     from the foot's inertia and weight (``foot_torque``). ``co_contraction``: baseline activation
     of both muscles (fraction of MVC); ``movement_drive``: extra activation of the muscle that
-    moves the joint, at the repetition's peak speed (fraction of MVC).
+    moves the joint, at the repetition's peak speed (fraction of MVC). ``rest_before``: s at the
+    rest posture before the first repetition; ``rest_between``: range (s) of the rest drawn
+    between repetitions (0 for walking: one stride follows the other). ``duration_variability``:
+    the share of the trial's variability that scales the keyframe durations (walking: strides
+    vary less in time than in size).
     """
 
     name: str
@@ -60,11 +67,43 @@ class TaskSpec:
     co_contraction: float
     movement_drive: float
     rest_before: float = 1.0
+    rest_between: tuple[float, float] = (0.6, 1.4)
+    duration_variability: float = 1.0
 
 
 # Quiet standing: half the body weight per foot, centre of pressure ~4-5 cm in front of the
 # ankle -> about -17 N m per leg (Winter 1995, Gait & Posture 3:193-214).
 _STAND = (3.0, -17.0, 0.5)
+
+# Treadmill walking at 1.0 m/s, one stride (heel strike to the next heel strike of the same foot)
+# per repetition: 1.1 s (~109 steps/min), stance 62 %. Phases in % of the stride and values of the
+# normal-cadence ensemble averages of Winter (1991, The Biomechanics and Motor Control of Human
+# Gait, 2nd ed., ankle angle, moment and vertical force) and Perry (1992, Gait Analysis: Normal
+# and Pathological Function, phases and TA activity); moment ~ -1.47 N m/kg x 75 kg at its peak.
+# Each quantity has knots at its own extremes only (None elsewhere), so none stops mid-stance.
+WALKING_STRIDE = 1.1  # s
+_WALKING_PHASES = (
+    # % stride, angle deg, torque N m, GRF BW
+    (0.0, 0.0, 0.0, 0.0),         # heel strike
+    (4.0, None, 8.0, None),       # loading response: dorsiflexor moment, TA lowers the foot
+    (8.0, -5.0, None, None),      # foot flat
+    (13.0, None, None, 1.1),      # weight acceptance: first force peak
+    (30.0, None, None, 0.78),     # mid-stance: force valley
+    (45.0, 10.0, None, None),     # maximal dorsiflexion, the shank rotating over the foot
+    (50.0, None, -110.0, 1.08),   # peak plantarflexor moment and second force peak
+    (62.0, None, 0.0, 0.0),       # toe-off
+    (65.0, -18.0, None, None),    # maximal plantarflexion after push-off
+    (80.0, 1.0, 1.0, None),       # mid-swing: TA has brought the foot back for clearance
+    (100.0, 0.0, 0.0, 0.0),       # next heel strike
+)
+
+
+def stride_keyframes(stride: float, phases) -> tuple[Keyframe, ...]:
+    """Keyframes of one stride of ``stride`` s from ``(percent, angle_deg, torque, grf)`` rows."""
+    percents = [row[0] for row in phases]
+    return tuple(Keyframe((percent - previous) / 100.0 * stride, *values)
+                 for previous, (percent, *values) in zip([0.0, *percents], phases))
+
 
 TASKS: dict[str, TaskSpec] = {
     'sit_to_stand': TaskSpec(
@@ -113,6 +152,11 @@ TASKS: dict[str, TaskSpec] = {
             Keyframe(0.6, 0.0, 0.0, 0.0),
         ),
         weight_bearing=False, co_contraction=0.05, movement_drive=0.25, rest_before=0.8),
+    'walking': TaskSpec(
+        name='walking',
+        keyframes=stride_keyframes(WALKING_STRIDE, _WALKING_PHASES),
+        weight_bearing=True, co_contraction=0.04, movement_drive=0.2, rest_before=0.0,
+        rest_between=(0.0, 0.0), duration_variability=0.3),
 }
 
 
@@ -159,36 +203,40 @@ def task_kinetics(spec: TaskSpec, repetitions: int, sample_rate: float,
     """Angle, velocity, torque and GRF of ``repetitions`` repetitions of ``spec``.
 
     Every repetition's keyframe durations are scaled by one factor and its excursions from the
-    rest posture by another, both ``1 + variability * N(0, 1)`` clipped to +-2.5 sigma; the rest
-    between repetitions is 0.6-1.4 s.
+    rest posture by another, ``1 + spec.duration_variability * variability * N(0, 1)`` and
+    ``1 + variability * N(0, 1)``, the normal deviates clipped to +-2.5 sigma; the rest between
+    repetitions is drawn from ``spec.rest_between`` (0.6-1.4 s). Each quantity follows its
+    minimum-jerk path through the keyframes that give it (``Keyframe``).
     """
     rest = spec.keyframes[0]
-    knots = [0.0]
-    angle_deg, torque, grf = [rest.angle_deg], [rest.torque], [rest.grf]
+    fields = ('angle_deg', 'torque', 'grf')
+    knots = {name: ([0.0], [getattr(rest, name)]) for name in fields}
     starts = []
     clock = spec.rest_before
+    scales = np.array([spec.duration_variability, 1.0]) * variability
     for _ in range(repetitions):
-        time_scale, size_scale = 1.0 + variability * np.clip(rng.standard_normal(2), -2.5, 2.5)
+        time_scale, size_scale = 1.0 + scales * np.clip(rng.standard_normal(2), -2.5, 2.5)
         starts.append(clock)
-        knots.append(clock)
-        angle_deg.append(rest.angle_deg)
-        torque.append(rest.torque)
-        grf.append(rest.grf)
+        for name, (times, values) in knots.items():
+            times.append(clock)
+            values.append(getattr(rest, name))
         for frame in spec.keyframes[1:]:
             clock += frame.duration * time_scale
-            knots.append(clock)
-            angle_deg.append(rest.angle_deg + size_scale * (frame.angle_deg - rest.angle_deg))
-            torque.append(rest.torque + size_scale * (frame.torque - rest.torque))
-            grf.append(rest.grf + size_scale * (frame.grf - rest.grf))
-        clock += rng.uniform(0.6, 1.4)
+            for name, (times, values) in knots.items():
+                value = getattr(frame, name)
+                if value is not None:
+                    times.append(clock)
+                    values.append(getattr(rest, name) + size_scale * (value - getattr(rest, name)))
+        clock += rng.uniform(*spec.rest_between)
     n = int(round(clock * sample_rate)) + 1
     time = np.arange(n) / sample_rate
-    knot_times = np.asarray(knots)
-    angle = radians_from_degrees(_keyframe_path(time, knot_times, np.asarray(angle_deg)))
+    path = {name: _keyframe_path(time, np.asarray(times), np.asarray(values))
+            for name, (times, values) in knots.items()}
+    angle = radians_from_degrees(path['angle_deg'])
     velocity = np.gradient(angle, time)
     if spec.weight_bearing:
-        ankle_torque = _keyframe_path(time, knot_times, np.asarray(torque))
+        ankle_torque = path['torque']
     else:
         ankle_torque = foot_torque(angle, np.gradient(velocity, time))
-    grf_vertical = _keyframe_path(time, knot_times, np.asarray(grf)) * BODY_WEIGHT
+    grf_vertical = path['grf'] * BODY_WEIGHT
     return Kinetics(time, angle, velocity, ankle_torque, grf_vertical, np.asarray(starts))
