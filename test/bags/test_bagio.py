@@ -18,7 +18,8 @@ from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / 'bags'
-SYNTHETIC = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated', 'mvc_calibration')
+SYNTHETIC = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated', 'mvc_calibration',
+             'walking')
 PROJECT_TYPES = sorted(f'emg_ankle_msgs/msg/{p.stem}'
                        for p in resources.messages_dir().glob('*.msg'))
 
@@ -139,25 +140,34 @@ def test_read_trial_of_the_synthetic_bags(name):
     assert (trial.grf_vertical is None) == (name == 'mvc_calibration')
 
 
-def test_synthetic_bag_holds_the_generator_output():
-    """bags/sit_to_stand is generate_trial(seed of make_bags): raw EMG to the last bits, angle
-    and torque interpolated from 100 Hz.
+@pytest.mark.parametrize('name', ['sit_to_stand', 'walking'])
+def test_synthetic_bag_holds_the_generator_output(name):
+    """bags/NAME is generate_trial(seed of make_bags): raw EMG to the last bits, angle and torque
+    interpolated from 100 Hz (walking: the last bag, appended to make_bags.SYNTHETIC_BAGS).
 
     The bag was generated on another computer: numpy's and scipy's SIMD code paths differ by an
     ulp or so between CPUs (Intel against AMD: 9e-11 relative, 9e-18 V), so "exact" is a
     relative 1e-9 here, far below any EMG resolution.
     """
-    seed = make_bags.DEFAULT_SEED + make_bags.SYNTHETIC_BAGS.index('sit_to_stand')
-    truth = generate_trial('sit_to_stand', seed)
-    trial = bagio.read_trial(BAGS / 'sit_to_stand')
+    seed = make_bags.DEFAULT_SEED + make_bags.SYNTHETIC_BAGS.index(name)
+    truth = generate_trial(name, seed)
+    trial = bagio.read_trial(BAGS / name)
     n = len(trial)
     assert len(truth.time) - n < 2000 / make_bags.KINEMATICS_RATE
     np.testing.assert_allclose(trial.emg_ta, truth.emg[0, :n], rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(trial.emg_gas, truth.emg[1, :n], rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(trial.time, truth.time[:n], atol=1e-9)
-    np.testing.assert_allclose(trial.ankle_angle, truth.ankle_angle[:n], atol=2e-4)
-    np.testing.assert_allclose(trial.ankle_torque, truth.ankle_torque[:n], atol=0.05)
-    np.testing.assert_allclose(trial.grf_vertical, truth.grf_vertical[:n], atol=0.5)
+    for field in ('ankle_angle', 'ankle_torque', 'grf_vertical'):
+        exact = getattr(truth, field)
+        np.testing.assert_allclose(getattr(trial, field), exact[:n],
+                                   atol=1.1 * interpolation_bound(exact, truth.time))
+
+
+def interpolation_bound(values: np.ndarray, time: np.ndarray) -> float:
+    """Largest error of the linear interpolation of ``values`` from the bags' 100 Hz samples:
+    ``h**2 / 8 * max |f''|``."""
+    curvature = np.abs(np.gradient(np.gradient(values, time), time)).max()
+    return (1.0 / make_bags.KINEMATICS_RATE) ** 2 / 8.0 * curvature
 
 
 def test_walking_bag_is_the_real_trial():

@@ -2,9 +2,11 @@
 
 One real bag, converted from the CEINMS-RT subject-06 walking trial (100 Hz envelopes, IK angle,
 ID torque, GRF; licence and attribution copied into the bag directory), and the synthetic bags of
-the virtual subject (``emg_ankle_control.synthetic``): the four tasks and the MVC calibration,
-raw EMG at 2 kHz in packets of 10 samples, joint states and GRF at 100 Hz (the paper's motion
-capture rate). Every synthetic bag's seed is ``--seed`` plus its index in ``SYNTHETIC_BAGS``.
+the virtual subject (``emg_ankle_control.synthetic``): the four test tasks, the MVC calibration
+and its own walking (``walking``, on which its model is fitted), raw EMG at 2 kHz in packets of 10
+samples, joint states and GRF at 100 Hz (the paper's motion capture rate). Every synthetic bag's
+seed is ``--seed`` plus its index in ``SYNTHETIC_BAGS`` (new bags are appended, so the others
+keep their seeds).
 
 ``make_bags OUTPUT_DIR --trial PATH [--name NAME] [--task TASK]`` converts any trial that
 ``trial_io.load_trial`` reads (a lab's files on different clocks, C3D, ...) into
@@ -30,7 +32,7 @@ WALKING_BAG = 'walking_subject06'
 WALKING_SOURCE = 'ceinms-rt-subject06-walk36'   # the real trial, in resources.data_dir()
 WALKING_ATTRIBUTION = ('LICENSE', 'SOURCE.md')
 SYNTHETIC_BAGS = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated',
-                  synthetic.MVC_TASK)
+                  synthetic.MVC_TASK, 'walking')
 ALL_BAGS = (WALKING_BAG, *SYNTHETIC_BAGS)
 DEFAULT_SEED = 20240601
 RAW_PACKET = 10           # samples per /emg/raw packet of raw EMG
