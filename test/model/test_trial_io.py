@@ -5,7 +5,7 @@ import pytest
 
 from emg_ankle_control import trial_io
 from emg_ankle_control.trial_io import TrialError
-from rosgraph import REAL_WALKING
+from rosgraph import REAL_WALKING, ROOT
 
 WALK = REAL_WALKING
 
@@ -136,3 +136,23 @@ def test_load_trial_dispatch_errors(tmp_path):
         trial_io.parse_columns('emg_ta')
     with pytest.raises(TrialError, match="unknown trial field 'emg'"):
         trial_io.load_trial(write_csv(tmp_path / 'a.csv'), envelope=False, columns={'emg': 'x'})
+
+
+def test_calibrate_reads_the_bundled_mvc_bag_as_closed_loop_calibrates_it(tmp_path, capsys):
+    """``calibrate bags/mvc_calibration``: read_emg takes a bag's two channels as recorded, and
+    the MVC values are those of ``model.emg.mvc_from_recording`` on the same samples."""
+    from emg_ankle_control import bagio
+    from emg_ankle_control.cli import calibrate
+    from emg_ankle_control.model.emg import mvc_from_recording
+    from emg_ankle_control.model.parameters import MskParameters, load_yaml
+    bag = ROOT / 'bags' / 'mvc_calibration'
+    recording = trial_io.read_emg(bag)
+    trial = bagio.read_trial(bag)
+    assert not recording.is_envelope and recording.sample_rate == pytest.approx(2000.0)
+    np.testing.assert_array_equal(recording.electrodes, np.vstack([trial.emg_ta, trial.emg_gas]))
+    assert calibrate.main([str(bag), '--output', str(tmp_path / 'mvc.yaml')]) == 0
+    params = load_yaml(tmp_path / 'mvc.yaml')
+    expected = mvc_from_recording(MskParameters.default(), trial.sample_rate,
+                                  np.vstack([trial.emg_ta, trial.emg_gas]))
+    assert (params.emg.mvc_dorsiflexor, params.emg.mvc_plantarflexor) == pytest.approx(expected)
+    assert params.emg.normalisation == 'mvc'

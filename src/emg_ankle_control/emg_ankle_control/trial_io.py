@@ -586,12 +586,18 @@ def load_trial(path: str | Path, *, envelope: bool | None = None,
 
 def read_emg(path: str | Path, *, envelope: bool | None = None,
              columns: Mapping[str, str] | None = None, side: str = 'r') -> EmgRecording:
-    """The EMG of a recording (file or directory, as :func:`load_trial`), nothing else needed:
-    an MVC calibration."""
+    """The EMG of a recording (file, directory or rosbag2 bag, as :func:`load_trial`), nothing
+    else needed: an MVC calibration. A bag's two channels are taken as recorded."""
     path = Path(path)
+    if _is_bag(path):
+        trial = load_trial(path, envelope=envelope)
+        return EmgRecording(name=trial.name, source=f'{path} (/emg/raw, {trial.sample_rate:g} Hz)',
+                            time=trial.time, electrodes=np.vstack([trial.emg_ta, trial.emg_gas]),
+                            mixing=np.eye(2), is_envelope=trial.is_envelope,
+                            channels=trial.channels or EMG_FIELDS)
     if path.suffix.lower() not in TRIAL_SUFFIXES and not path.is_dir():
-        raise TrialError(f'{path}: not an EMG recording (expected .csv, .sto, .mot, .c3d or a '
-                         f'directory of them)')
+        raise TrialError(f'{path}: not an EMG recording (expected .csv, .sto, .mot, .c3d, a '
+                         f'directory of them or a rosbag2 bag)')
     return _read(path, envelope=envelope, columns=columns, side=side, require=EMG_FIELDS).emg
 
 

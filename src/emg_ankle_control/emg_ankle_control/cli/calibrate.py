@@ -4,8 +4,8 @@
               [--columns field=column,...] [--side r|l] [--debug]
     calibrate --mvc-from-trial TRIAL --output PARAMS.yaml [...]
 
-The recording (any format of ``trial_io``: CSV, OpenSim ``.sto``/``.mot``, C3D, a directory; only
-its EMG is read) holds the paper's three maximal contractions of each muscle. Each channel's raw
+The recording (any format of ``trial_io``: CSV, OpenSim ``.sto``/``.mot``, C3D, a directory, a
+rosbag2 bag such as ``bags/mvc_calibration``; only its EMG is read) holds the paper's three maximal contractions of each muscle. Each channel's raw
 EMG goes through the chain of II.B with MVC 1 (its electrodes enveloped and summed for a lumped
 channel), and its MVC value is the mean of the three highest clear peaks of that envelope
 (``model.emg.mvc_peaks``); a channel without three clear peaks is refused. The values are
@@ -78,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
         'maximal contractions per muscle, Shah et al. II.B) into a parameter YAML.')
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument('recording', type=Path, nargs='?', metavar='MVC_RECORDING',
-                        help='CSV, OpenSim .sto/.mot or C3D file, or a directory of them')
+                        help='CSV, OpenSim .sto/.mot or C3D file, a directory of them, or a '
+                        'rosbag2 bag')
     source.add_argument('--mvc-from-trial', type=Path, metavar='TRIAL',
                         help='no MVC recording: use the peaks of this trial (NOT MVC-normalised)')
     parser.add_argument('--output', '-o', type=Path, required=True,
