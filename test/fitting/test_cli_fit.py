@@ -37,6 +37,8 @@ def test_fit_bad_fix_name_lists_the_allowed_names(tmp_path, capsys):
     (['--train-range', '5:2'], '--train-range = \'5:2\': T0 must be below T1'),
     (['--train-range', '100:200'], 'holds 0 samples'),
     (['--fit-fraction', '1.5'], 'fraction = 1.5 is outside (0, 1)'),
+    (['--feasible-range=-40'], "--feasible-range '-40' is not LOW:HIGH in degrees"),
+    (['--feasible-range=10:-5'], 'the low end must be below the high end'),
 ])
 def test_fit_bad_window_exits_2(tmp_path, capsys, option, words):
     code = fit_cli.main([str(REAL_TRIAL), '--output', str(tmp_path / 'p.yaml'), *option])

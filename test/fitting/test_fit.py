@@ -1,11 +1,14 @@
 """The fit library: parameter recovery, reproducibility, bounds, --fix parsing."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from emg_ankle_control.evaluation.windows import WHOLE, TimeRange
 from emg_ankle_control.fitting.errors import FitError
-from emg_ankle_control.fitting.fit import fit, parse_fixed
+from emg_ankle_control.fitting.fit import FEASIBLE_STEP, feasible_angles, fit, parse_fixed
+from emg_ankle_control.fitting.objective import INFEASIBLE_FACTOR, TorqueObjective
+from emg_ankle_control.model import GeometryError, MuscleModel, replace
 from emg_ankle_control.model.parameters import FIT_PARAMETERS, to_flat
 
 from synthetic_trial import RATE, TRUTH, gait_like_trial
@@ -82,3 +85,30 @@ def test_fit_refuses_when_nothing_is_free_or_no_torque():
         fit([trial], [WHOLE], fixed=fixed_except((), truth))
     with pytest.raises(ValueError, match='holds 0 samples'):
         fit([trial], [TimeRange(50.0, 60.0)])
+
+
+def test_feasible_range_refuses_a_geometry_without_fibre_outside_the_training_angles():
+    """A dorsiflexor with a short fibre and a long moment arm is defined over the trial's
+    +-9 deg but has no fibre at -30 deg: only a feasible range reaching -30 deg rejects it."""
+    trial, truth = gait_like_trial(seconds=4.0)
+    short = replace(truth, **{'dorsiflexor.optimal_fibre_length': 0.029,
+                              'dorsiflexor.max_moment_arm': 0.0405, 'theta_ref': 1.9376,
+                              'theta_max': 1.2444})
+    with pytest.raises(GeometryError, match='dorsiflexor'):
+        MuscleModel(short).evaluate(0.0, 0.0, np.deg2rad(-30.0), 0.0)
+    window = [slice(0, len(trial.time))]
+    training_only = TorqueObjective([trial], window, short, FREE)
+    angles = feasible_angles((np.deg2rad(-40.0), np.deg2rad(35.0)))
+    wide = TorqueObjective([trial], window, short, FREE, feasible_angles=angles)
+    assert training_only.error(short) < INFEASIBLE_FACTOR * training_only.zero_torque_error
+    assert wide.error(short) == INFEASIBLE_FACTOR * wide.zero_torque_error
+    assert wide.error(truth) == training_only.error(truth)
+
+
+def test_feasible_angles_span_the_range_in_steps_of_a_degree():
+    angles = feasible_angles((-0.7, 0.6))
+    assert angles[0] == -0.7 and angles[-1] == 0.6
+    assert np.all(np.diff(angles) <= FEASIBLE_STEP + 1e-12)
+    assert feasible_angles(None) is None
+    with pytest.raises(FitError, match='the low end must be below the high end'):
+        feasible_angles((0.3, 0.3))

@@ -160,9 +160,25 @@ def on_bounds(params: MskParameters, free: Sequence[str]) -> dict[str, str]:
     return found
 
 
+#: Spacing of the angles at which ``fit(feasible_range=...)`` checks the geometry, rad (1 deg).
+FEASIBLE_STEP = np.deg2rad(1.0)
+
+
+def feasible_angles(feasible_range: tuple[float, float] | None) -> np.ndarray | None:
+    """The angles (rad) from ``low`` to ``high`` inclusive, at most ``FEASIBLE_STEP`` apart."""
+    if feasible_range is None:
+        return None
+    low, high = feasible_range
+    if not low < high:
+        raise FitError(f'feasible range {low:g}:{high:g} rad: the low end must be below the '
+                       'high end')
+    return np.linspace(low, high, int(np.ceil((high - low) / FEASIBLE_STEP)) + 1)
+
+
 def fit(trials: Sequence[Trial], ranges: Sequence[TimeRange], *,
         base: MskParameters | None = None, fixed: Mapping[str, Any] | None = None,
         envelope: bool | None = None, method: str = DEFAULT_METHOD, seed: int = 0,
+        feasible_range: tuple[float, float] | None = None,
         progress: Callable[[str], None] = lambda text: None) -> FitResult:
     """Fit ``FIT_PARAMETERS`` (less ``fixed``) to the trials' reference torque, eq. 13.
 
@@ -182,6 +198,9 @@ def fit(trials: Sequence[Trial], ranges: Sequence[TimeRange], *,
         A ``search.METHODS`` name.
     seed : int
         Seed of the search's random generator: the same seed gives the same parameters.
+    feasible_range : (float, float), optional
+        Clinical ankle angles (rad, low < high) over which the fitted geometry must leave both
+        muscles a fibre, checked every ``FEASIBLE_STEP``; default: the training samples only.
     progress : callable
         Receives one line per generation / start.
 
@@ -202,7 +221,8 @@ def fit(trials: Sequence[Trial], ranges: Sequence[TimeRange], *,
     windows = [window_slice(t.time, r, field=f'time range of {t.name}', min_samples=10)
                for t, r in zip(trials, ranges, strict=True)]
     started = time.perf_counter()
-    objective = TorqueObjective(trials, windows, start_params, free, envelope=envelope)
+    objective = TorqueObjective(trials, windows, start_params, free, envelope=envelope,
+                                feasible_angles=feasible_angles(feasible_range))
     found = minimise(method, objective, len(free), seed, progress)
     wall_time = time.perf_counter() - started
     params = objective.parameters(found.x)

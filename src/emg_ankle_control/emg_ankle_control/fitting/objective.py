@@ -32,8 +32,9 @@ from .errors import FitError
 
 #: Fraction of the range kept inside an open bound (the shape factor's -3 < A < 0).
 EXCLUSIVE_MARGIN = 1e-6
-#: Cost of a candidate whose geometry leaves a muscle no fibre at some sample of the trials
-#: (``GeometryError``), as a multiple of the cost of predicting zero torque everywhere.
+#: Cost of a candidate whose geometry leaves a muscle no fibre at some sample of the trials or
+#: at one of the objective's ``feasible_angles`` (``GeometryError``), as a multiple of the cost
+#: of predicting zero torque everywhere.
 INFEASIBLE_FACTOR = 10.0
 #: Memory the neural-activation cache may use, bytes.
 CACHE_BYTES = 256 * 2**20
@@ -77,6 +78,10 @@ class TorqueObjective:
         Dotted names of the fitted parameters (numeric ``SCHEMA`` names).
     envelope : bool or None
         Whether the EMG columns are envelopes; None: each trial's ``is_envelope``.
+    feasible_angles : array_like, optional
+        Clinical ankle angles (rad) at which a candidate's geometry must leave both muscles a
+        fibre (eqs. 4-6) besides the training samples: a model fitted on walking is then also
+        defined over the angles of the other tasks. Else the training samples only.
 
     Attributes
     ----------
@@ -87,8 +92,11 @@ class TorqueObjective:
     """
 
     def __init__(self, trials: Sequence[Trial], windows: Sequence[slice], base: MskParameters,
-                 free: Sequence[str], *, envelope: bool | None = None) -> None:
+                 free: Sequence[str], *, envelope: bool | None = None,
+                 feasible_angles=None) -> None:
         self.base = base
+        self.feasible_angles = (None if feasible_angles is None
+                                else np.asarray(feasible_angles, dtype=float))
         self.free = tuple(free)
         self.lower, self.upper = parameter_bounds(self.free)
         self._data = []
@@ -132,8 +140,12 @@ class TorqueObjective:
         return (values - self.lower) / (self.upper - self.lower)
 
     def predict(self, params: MskParameters) -> list[np.ndarray]:
-        """Predicted torque on each trial's window (N·m); GeometryError when infeasible."""
+        """Predicted torque on each trial's window (N·m); GeometryError when infeasible (at a
+        training sample or one of ``feasible_angles``)."""
         model = MuscleModel(params)
+        if self.feasible_angles is not None:
+            zeros = np.zeros_like(self.feasible_angles)
+            model.evaluate(zeros, zeros, self.feasible_angles, zeros)
         shape = np.array([[params.dorsiflexor.shape_factor], [params.plantarflexor.shape_factor]])
         torques = []
         for index, data in enumerate(self._data):
