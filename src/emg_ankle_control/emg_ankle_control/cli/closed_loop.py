@@ -11,9 +11,7 @@ graph's subscribers), then recorder and graph stopped with SIGINT (and killed if
 stop, also on errors and Ctrl-C), and the recording analysed with
 ``evaluation.closed_loop.analyse_recording``. Weight-bearing tasks run the closed loop (msk_node
 ``angle_source=prosthesis``, the simulator's human coupling of ``config/vsem_sim_weight_bearing.yaml``); the seated task
-runs open loop (``angle_source=intact``, no coupling; paper Fig. 3). The model parameters are
-``--params``, else ``default_params``: the virtual subject's fit to its own walking for synthetic
-bags, subject 06's for real ones. The raw-EMG trials are
+runs open loop (``angle_source=intact``, no coupling; paper Fig. 3). The raw-EMG trials are
 normalised with MVC values calibrated offline from ``--mvc-bag`` (``model.emg.mvc_from_recording``,
 the function the activation node's ``~/calibrate_mvc`` service runs), written with the model
 parameters into ``DIR/params.yaml`` for the graph. Writes ``DIR/table3.md``, ``DIR/table3.json``
@@ -43,11 +41,8 @@ from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.topics import TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG
 
-#: Defaults, in resources.config_dir() and resources.bags_dir(). Model parameters
-#: (``default_params``): the virtual subject's fit to its own walking for synthetic bags,
-#: the real subject 06's fit to its walking for the others.
+#: Defaults, in resources.config_dir() and resources.bags_dir().
 DEFAULT_PARAMS = 'fitted_subject06.yaml'
-VIRTUAL_SUBJECT_PARAMS = 'fitted_virtual_subject.yaml'
 DEFAULT_MVC_BAG = 'mvc_calibration'
 DEFAULT_BAGS = ('sit_to_stand', 'standing_on_toes')
 DRIVER_CONFIG = 'vsem_driver.yaml'
@@ -163,26 +158,6 @@ def _tool(name: str) -> str:
 
 
 # -- preparation -------------------------------------------------------------------------------
-def default_params(bags: Sequence[Path]) -> Path:
-    """The model parameters of a run without ``--params``, chosen by the bags' subject.
-
-    Bags whose metadata says ``emg_ankle.synthetic: 'true'`` are the virtual subject's
-    (docs/synthetic_subject.md): ``config/fitted_virtual_subject.yaml``, fitted to its own
-    walking (bags/walking), as the paper fits each subject's model (II.E). Any other bag:
-    ``config/fitted_subject06.yaml`` (the real subject 06's walking). A run mixing both has no
-    one subject: ``ClosedLoopError``.
-    """
-    synthetic = {bag: bagio.bag_info(bag).custom_data.get(bagio.KEY_SYNTHETIC) == 'true'
-                 for bag in bags}
-    if len(set(synthetic.values())) > 1:
-        names = ', '.join(f'{bag} ({"synthetic" if flag else "real"})'
-                          for bag, flag in synthetic.items())
-        raise ClosedLoopError(f'{names}: synthetic and real bags are different subjects: run '
-                              'them separately, or give --params')
-    name = VIRTUAL_SUBJECT_PARAMS if all(synthetic.values()) else DEFAULT_PARAMS
-    return resources.config_dir() / name
-
-
 def calibrated_parameters(params_path: Path, mvc_bag: Path, output: Path) -> tuple[Path, tuple]:
     """Write ``output/params.yaml``: the model parameters with the MVC values of ``mvc_bag``."""
     params = model_parameters.load_yaml(params_path)
@@ -443,9 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('bags', nargs='*', type=Path, metavar='BAG',
                         help='trial bags (default: bags/sit_to_stand bags/standing_on_toes)')
     parser.add_argument('--params', type=Path,
-                        help='model parameters (default: config/fitted_virtual_subject.yaml, '
-                             'the virtual subject fitted to its own walking, for synthetic bags; '
-                             'config/fitted_subject06.yaml for real bags)')
+                        help='model parameters (default config/fitted_subject06.yaml)')
     parser.add_argument('--mvc-bag', type=Path,
                         help='raw-EMG MVC recording for the calibration (default '
                              'bags/mvc_calibration)')
@@ -496,7 +469,7 @@ def run(args) -> int:
     if args.analyse_only is not None:
         return analyse_only(args, max_torque)
     bags = args.bags or [resources.bags_dir() / name for name in DEFAULT_BAGS]
-    args.params = args.params or default_params(bags)
+    args.params = args.params or resources.config_dir() / DEFAULT_PARAMS
     args.mvc_bag = args.mvc_bag or resources.bags_dir() / DEFAULT_MVC_BAG
     tasks = []
     for bag in bags:
