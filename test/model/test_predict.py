@@ -20,7 +20,7 @@ def read(path):
 
 
 def test_real_walking_data(tmp_path):
-    out = tmp_path / 'walk.csv'
+    out = tmp_path / 'out' / 'walk.csv'   # a folder that does not exist yet
     assert predict.main([WALK, '--params', PARAMS, '--output', str(out)]) == 0
     table = read(out)
     assert len(table) == 6097

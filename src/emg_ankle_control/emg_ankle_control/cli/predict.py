@@ -52,6 +52,7 @@ def prediction_table(trial: Trial, result: MskResult) -> dict[str, np.ndarray]:
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     """Write equal-length columns as a CSV with a header row (17 significant digits)."""
     table = np.column_stack(list(columns.values()))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(path, table, delimiter=',', header=','.join(columns), comments='', fmt='%.17g')
 
 
