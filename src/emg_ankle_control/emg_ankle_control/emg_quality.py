@@ -29,6 +29,9 @@ from scipy import signal
 SATURATED_FRACTION = 0.05
 MAINS_Q = 10.0
 POWER_HIGHPASS_HZ = 20.0
+# How each indicator is named on /diagnostics (the activation node; the operator console reads it).
+QUALITY_TEXT = {'flat': 'electrode off (flat line)', 'saturated': 'EMG saturated',
+                'mains': 'mains interference'}
 
 
 class QualityError(ValueError):

@@ -30,7 +30,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-from emg_ankle_control.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
+from emg_ankle_control.emg_quality import (QUALITY_TEXT, EmgQualityMonitor, QualityError,
+                                           QualitySettings)
 from emg_ankle_control.model import activation as model_activation
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
@@ -54,8 +55,6 @@ NODE_DEFAULTS = {
     **{f'quality.{f.name}': f.default for f in dataclasses.fields(QualitySettings)},
 }
 INPUT_MODES = ('auto', 'raw', 'envelope')
-QUALITY_TEXT = {'flat': 'electrode off (flat line)', 'saturated': 'EMG saturated',
-                'mains': 'mains interference'}
 MAX_CALIBRATION_S = 120.0
 
 

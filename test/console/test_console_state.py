@@ -1,0 +1,166 @@
+"""The console's ROS-free logic: rates, traces, graph presence, diagnostics, calibration steps,
+parameter ranges and the text plots, driven with made-up times."""
+from __future__ import annotations
+
+import pytest
+
+from emg_ankle_control.console import plot, state
+from emg_ankle_control.console.recording import Recording, RecordingError
+from emg_ankle_control.emg_quality import QUALITY_TEXT
+from emg_ankle_control.nodes.msk_node import MskNode
+from vsem_driver.safety import SafetyLimits, SafetyLimitsError
+
+
+def test_rate_over_the_window():
+    meter = state.RateMeter(window=2.0)
+    for k in range(200):               # 100 /s for 2 s
+        meter.add(k * 0.01)
+    assert meter.rate(1.99) == pytest.approx(100.0, abs=0.5)
+    assert meter.rate(10.0) == 0.0     # silence empties the window
+
+
+def test_trace_keeps_the_window_and_resamples_oldest_first():
+    trace = state.Trace(window=1.0)
+    for k in range(24):               # times exact in binary: no rounding at the bin edges
+        trace.add(k * 0.125, float(k))
+    assert trace.latest() == 23.0
+    assert trace.resampled(2.875, bins=8) == [16.0, 17.0, 18.0, 19.0, 20.0, 21.0, 22.0, 23.0]
+    # bins before the first point have no value; later empty bins repeat the last one
+    trace = state.Trace(window=1.0)
+    trace.add(0.55, 1.0)
+    assert trace.resampled(1.0, bins=10) == [1.0] * 5
+
+
+def test_graph_lost_after_one_second_and_back():
+    watch = state.GraphWatch()
+    assert watch.lost(0.0) and watch.status(0.0) == 'waiting for the graph: no nodes'
+    watch.saw_nodes(['msk_node', 'vsem_driver_node'])
+    watch.message(10.0)
+    assert not watch.lost(10.99) and watch.status(10.5) == 'live'
+    assert watch.lost(11.0)
+    assert watch.status(11.2) == 'GRAPH LOST: no message for 1.2 s'
+    watch.saw_nodes([])
+    assert watch.status(11.2) == 'GRAPH LOST: no message for 1.2 s, no graph nodes'
+    watch.saw_nodes(state.GRAPH_NODES)
+    watch.message(20.0)
+    assert watch.status(20.1) == 'live'
+    assert watch.presence() == {name: True for name in state.GRAPH_NODES}
+    watch.saw_nodes(['msk_node'])
+    assert [name for name, up in watch.presence().items() if not up] == [
+        'emg_acquisition_node', 'activation_node', 'vsem_driver_node']
+
+
+def test_driver_status_from_its_key_values():
+    status = state.driver_status(2, 'safe state: FAULT_WATCHDOG: no command', {
+        'driver_faults': 'FAULT_WATCHDOG', 'device_faults': '', 'device_enabled': 'False',
+        'command_publishers': '/msk_node, /intruder', 'stalls_in_window': '1',
+        'stale_commands_dropped_after_stall': '3', 'stale_commands_dropped': 'x',
+        'messages_dropped_unpublished': '0'})
+    assert status.command_publishers == ('/msk_node', '/intruder')
+    assert not status.device_enabled and status.stalls_in_window == 1
+    assert status.stale_commands_dropped_after_stall == 3 and status.stale_commands_dropped == 0
+    assert state.driver_status(0, 'enabled', {}).command_publishers == ()
+
+
+def test_emg_quality_from_the_activation_node_message():
+    # the message as activation_node._report_quality builds it
+    message = '; '.join(sorted([f'{QUALITY_TEXT["flat"]}: tibialis_anterior',
+                                f'{QUALITY_TEXT["mains"]}: tibialis_anterior',
+                                f'{QUALITY_TEXT["saturated"]}: gastrocnemius_medialis']))
+    assert state.emg_quality(message) == {'tibialis_anterior': ['flat', 'mains'],
+                                          'gastrocnemius_medialis': ['saturated']}
+    assert state.emg_quality('EMG quality ok') == {'tibialis_anterior': [],
+                                                   'gastrocnemius_medialis': []}
+
+
+def test_calibration_plan_three_contractions_per_muscle():
+    plan = state.CalibrationPlan()
+    steps = plan.steps()
+    contractions = [s.text for s in steps if 'as hard as you can' in s.text]
+    assert len(contractions) == 6
+    assert contractions[0].startswith('tibialis anterior 1/3')
+    assert contractions[-1].startswith('gastrocnemius 3/3')
+    assert all(a.start + a.duration == pytest.approx(b.start) for a, b in zip(steps, steps[1:]))
+    assert plan.duration == pytest.approx(3.0 + 6 * 3.0 + 5 * 3.0 + 6.0)
+
+
+def test_calibration_guide_steps_and_results():
+    guide = state.CalibrationGuide()
+    assert guide.step(0.0) == (None, 0.0, 0.0)
+    guide.start(100.0, previous=(1e-4, 2e-4))
+    step, left, done = guide.step(101.0)
+    assert step.text == 'relax both muscles' and left == pytest.approx(2.0)
+    step, left, done = guide.step(104.0)
+    assert step.text.startswith('tibialis anterior 1/3') and done == pytest.approx(4.0 / guide.plan.duration)
+    step, _, done = guide.step(100.0 + guide.plan.duration + 1.0)
+    assert 'computes the peaks' in step.text and done == 1.0
+    with pytest.raises(ValueError):
+        guide.start(101.0, None)           # one at a time
+    with pytest.raises(ValueError):
+        guide.confirm()                    # nothing found yet
+    guide.result(True, 'MVC ...', (3e-5, 1.4e-4))
+    assert guide.phase is state.CalibrationPhase.REVIEW and guide.found == (3e-5, 1.4e-4)
+    assert guide.confirm() == (3e-5, 1.4e-4)
+    assert guide.phase is state.CalibrationPhase.APPLIED
+    guide.start(200.0, None)
+    guide.result(False, 'tibialis_anterior: 2 clear peaks', (0.0, 0.0))
+    assert guide.phase is state.CalibrationPhase.FAILED and not guide.busy
+    with pytest.raises(ValueError):
+        guide.discard()
+    guide.start(300.0, None)
+    guide.result(True, '', (1.0, 1.0))
+    guide.discard()
+    assert guide.phase is state.CalibrationPhase.DISCARDED
+
+
+def _node_reason(parameter: state.RuntimeParameter, value: float) -> str:
+    """What the node itself says of ``value``."""
+    if parameter.node == 'msk_node':
+        return MskNode._check_node_parameters_values({parameter.name: value})
+    try:
+        SafetyLimits(**{parameter.name.split('.', 1)[1]: value})
+    except SafetyLimitsError as error:
+        return f'safety.{error}'
+    return ''
+
+
+@pytest.mark.parametrize('parameter', state.RUNTIME_PARAMETERS, ids=lambda p: p.name)
+def test_parameter_ranges_refused_as_the_node_refuses(parameter):
+    outside = [parameter.high + 0.5, parameter.low - 0.5]
+    if not parameter.low_inclusive:
+        outside.append(parameter.low)
+    for value in outside:
+        accepted, reason = state.check_parameter(parameter, repr(value))
+        assert accepted is None and reason == _node_reason(parameter, value)
+    inside = (parameter.low + parameter.high) / 2
+    assert state.check_parameter(parameter, repr(inside)) == (inside, '')
+    assert _node_reason(parameter, inside) == ''
+    assert state.check_parameter(parameter, 'half')[1] == f"{parameter.name} = 'half' is not a number"
+
+
+def test_plot_on_a_fixed_range_with_levels():
+    rows = plot.plot([([0.0, 1.0, -1.0], '*')], -1.0, 1.0, width=5, height=3,
+                     levels=[(0.0, '-')])
+    assert rows == ['   * ', '--*--', '    *']
+    # clipped into the plot, the newest at the right, at most width values
+    assert plot.plot([([5.0] * 9, 'o')], 0.0, 1.0, width=4, height=2) == ['oooo', '    ']
+    with pytest.raises(ValueError):
+        plot.plot([], 1.0, 1.0, 4, 2)
+
+
+def test_bar_in_eighths():
+    assert plot.bar(0.0, 4) == '    '
+    assert plot.bar(1.0, 4) == '████'
+    assert plot.bar(0.5, 4) == '██  '
+    assert plot.bar(0.53125, 4) == '██▏ '
+    assert plot.bar(7.0, 2) == '██' and plot.bar(float('nan'), 2) == '  '
+
+
+def test_recording_refuses_bad_names_and_existing_bags(tmp_path):
+    recording = Recording(tmp_path)
+    (tmp_path / 'trial1').mkdir()
+    for name, reason in (('../up', 'trial name'), ('', 'trial name'), ('trial1', 'exists')):
+        with pytest.raises(RecordingError, match=reason):
+            recording.start(name)
+    with pytest.raises(RecordingError, match='no recording'):
+        recording.stop()
