@@ -45,6 +45,7 @@ setup(
             'bag_play = emg_ankle_control.cli.bag_play:main',
             'bag_record = emg_ankle_control.cli.bag_record:main',
             'closed_loop = emg_ankle_control.cli.closed_loop:main',
+            'console = emg_ankle_control.console.app:main',
         ],
     },
 )

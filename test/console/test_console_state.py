@@ -91,7 +91,8 @@ def test_calibration_guide_steps_and_results():
     step, left, done = guide.step(101.0)
     assert step.text == 'relax both muscles' and left == pytest.approx(2.0)
     step, left, done = guide.step(104.0)
-    assert step.text.startswith('tibialis anterior 1/3') and done == pytest.approx(4.0 / guide.plan.duration)
+    assert step.text.startswith('tibialis anterior 1/3')
+    assert done == pytest.approx(4.0 / guide.plan.duration)
     step, _, done = guide.step(100.0 + guide.plan.duration + 1.0)
     assert 'computes the peaks' in step.text and done == 1.0
     with pytest.raises(ValueError):
@@ -135,7 +136,8 @@ def test_parameter_ranges_refused_as_the_node_refuses(parameter):
     inside = (parameter.low + parameter.high) / 2
     assert state.check_parameter(parameter, repr(inside)) == (inside, '')
     assert _node_reason(parameter, inside) == ''
-    assert state.check_parameter(parameter, 'half')[1] == f"{parameter.name} = 'half' is not a number"
+    assert state.check_parameter(parameter, 'half')[1] == \
+        f"{parameter.name} = 'half' is not a number"
 
 
 def test_plot_on_a_fixed_range_with_levels():

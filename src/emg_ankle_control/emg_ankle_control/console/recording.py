@@ -78,4 +78,6 @@ class Recording:
         return f'{self.bag}: bag_record exited with {status}: {last}'
 
     def elapsed(self) -> float:
-        return 0.0 if self.started is None or not self.running() else time.monotonic() - self.started
+        if self.started is None or not self.running():
+            return 0.0
+        return time.monotonic() - self.started

@@ -161,7 +161,8 @@ def emg_quality(message: str) -> dict[str, list[str]]:
     """Per EMG channel, the quality problems the activation node's status message names.
 
     The node names each current problem as ``'<text>: <channel>'`` joined by ``'; '``
-    (``activation_node._report_quality``, texts :data:`~emg_ankle_control.emg_quality.QUALITY_TEXT`);
+    (``activation_node._report_quality``, texts
+    :data:`~emg_ankle_control.emg_quality.QUALITY_TEXT`);
     a channel without one is ``[]`` (good).
     """
     found: dict[str, list[str]] = {channel: [] for channel in EMG_CHANNELS}

@@ -1,0 +1,386 @@
+"""The real console under tmux against ``scripts/start_graph.sh --sim``: keys in, screen out.
+
+One graph serves the module's tests, in this order (each leaves the console and the graph as the
+next one needs them): live values; disarm, arm and clear as seen on the CAN bus; parameters
+refused and set; two consoles and no torque publisher but msk_node; the guided MVC calibration
+writing the values it showed; a recording; the graph stopped and started again; the console
+killed while the loop runs on.
+
+The graph's EMG is the bundled MVC recording (``bags/mvc_calibration``: rest, three contractions
+of each muscle, 39 s), looped by the acquisition node, so that a calibration started at any
+moment finds three clear peaks per muscle; the model torque is scaled down (``torque_scale``
+0.1) and the simulated leg holds the prosthesis firmly, so that the loop runs for minutes
+without reaching the range of motion.
+
+The console runs in a tmux server of its own (``tmux -L``), with the environment of the test's
+ROS processes (its domain, the loopback DDS profile). Nothing is timed: every check waits for
+what it looks for with a generous deadline.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import shlex
+import shutil
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import String
+
+from emg_ankle_control import bagio
+from emg_ankle_control.model import parameters
+from rosgraph import CONFIG, ROOT, RosGraph, next_domain_id
+from vsem_harness import FrameRecorder
+from vsem_driver import protocol as proto
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(300)]
+TMUX = shutil.which('tmux') or '/usr/bin/tmux'
+START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
+WAIT_S = 60.0            # generous: a loaded 2-core machine
+SCREEN_POLL_S = 0.25
+COLUMNS, LINES = 160, 50
+# Not passed to the console: tmux sets its own terminal.
+TERMINAL_VARIABLES = {'TERM', 'TMUX', 'TMUX_PANE', 'COLUMNS', 'LINES'}
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+class Session:
+    """The graph (start_graph.sh), a frame recorder on its bus, consoles in tmux, a probe."""
+
+    def __init__(self, tmp: Path):
+        self.tmp = tmp
+        self.graph = RosGraph(domain_id=next_domain_id(), log_dir=tmp / 'logs')
+        self.params = tmp / 'msk_params.yaml'
+        # MVC values far from what the calibration finds, so that writing them shows
+        parameters.write_yaml(parameters.replace(
+            parameters.load_yaml(CONFIG / 'msk_params_synthetic_subject.yaml'),
+            **{'emg.mvc_dorsiflexor': 1e-3, 'emg.mvc_plantarflexor': 1e-3}), self.params)
+        self.socket = f'emg-ankle-console-test-{os.getpid()}'
+        self.script: subprocess.Popen | None = None
+        self.recorder: FrameRecorder | None = None
+        self.starts = 0
+        self.probe = self.graph.node('console_test_probe')
+        self.inject = self.probe.create_publisher(String, '/vsem_sim/inject_fault', 10)
+        self.record_dir = tmp / 'recordings'
+        self._last_capture: dict[str, tuple[float, str]] = {}
+        wrapper = tmp / 'run_console.sh'
+        exports = ''.join(f'export {name}={shlex.quote(value)}\n'
+                          for name, value in sorted(self.graph.env.items())
+                          if name not in TERMINAL_VARIABLES and '\n' not in value)
+        # the screen size as the environment says (shutil.get_terminal_size, which Textual asks):
+        # the same from the first frame on, whenever tmux gives the pane its size
+        exports += f'export COLUMNS={COLUMNS} LINES={LINES}\n'
+        wrapper.write_text(f'{exports}cd {shlex.quote(str(tmp))}\n'
+                           f'console --record-dir {shlex.quote(str(self.record_dir))}\n'
+                           'echo "console exited with status $?"\n'
+                           'sleep 3600\n')
+        self.wrapper = wrapper
+
+    # -- the graph ---------------------------------------------------------------------------
+    def start_graph(self) -> None:
+        self.starts += 1
+        port = _free_port()
+        self.log = self.tmp / f'start_graph_{self.starts}.log'
+        env = dict(self.graph.env, EMG_ANKLE_CAN_PORT=str(port))
+        self.script = subprocess.Popen(
+            ['bash', str(START_GRAPH), '--sim', '--params', str(self.params),
+             '--log-dir', str(self.tmp / f'graph_{self.starts}'),
+             '--set', 'emg_acquisition_node:source:=file',
+             '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
+             '--set', 'msk_node:torque_scale:=0.1',
+             '--set', 'vsem_sim_node:human_coupling_stiffness:=2000.0',
+             '--set', 'vsem_sim_node:human_coupling_damping:=20.0'],
+            env=env, stdout=open(self.log, 'w'), stderr=subprocess.STDOUT,
+            start_new_session=True)
+        assert self.spin_until(lambda: 'graph up' in self.log.read_text()), self.evidence()
+        self.recorder = FrameRecorder(f'ws://127.0.0.1:{port}/')
+
+    def stop_graph(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+        if self.script is not None and self.script.poll() is None:
+            os.killpg(self.script.pid, signal.SIGINT)
+            try:
+                self.script.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.script.pid, signal.SIGKILL)
+                self.script.wait(timeout=10)
+
+    def spin_until(self, condition, timeout: float = WAIT_S) -> bool:
+        return self.graph.spin_until(condition, timeout)
+
+    def frames(self, kind, since: float):
+        return [frame for t, frame in self.recorder.of(kind, since)]
+
+    # -- consoles ----------------------------------------------------------------------------
+    def tmux(self, *args: str) -> str:
+        return subprocess.run([TMUX, '-L', self.socket, *args], check=True, capture_output=True,
+                              text=True, timeout=30).stdout
+
+    def open_console(self, name: str) -> None:
+        self.tmux('new-session', '-d', '-s', name, '-x', str(COLUMNS), '-y', str(LINES),
+                  f'bash {shlex.quote(str(self.wrapper))} {name}')
+
+    def console_process(self, name: str) -> psutil.Process:
+        shell = psutil.Process(int(self.tmux('display-message', '-p', '-t', name,
+                                             '#{pane_pid}').strip()))
+        return next(child for child in shell.children() if 'console' in ' '.join(
+            child.cmdline()))
+
+    def screen(self, name: str) -> str:
+        """The pane's text, captured at most every SCREEN_POLL_S (between: the last one)."""
+        now = time.monotonic()
+        last = self._last_capture.get(name)
+        if last is None or now - last[0] >= SCREEN_POLL_S:
+            last = (now, self.tmux('capture-pane', '-p', '-t', name))
+            self._last_capture[name] = last
+        return last[1]
+
+    def keys(self, name: str, *keys: str) -> None:
+        self.tmux('send-keys', '-t', name, *keys)
+        self._last_capture.pop(name, None)
+
+    def wait_screen(self, name: str, pattern: str, timeout: float = WAIT_S) -> re.Match:
+        """Spin until the console's screen matches ``pattern`` (a regular expression)."""
+        found = []
+
+        def shown():
+            match = re.search(pattern, self.screen(name))
+            if match:
+                found.append(match)
+            return bool(match)
+        assert self.spin_until(shown, timeout), \
+            f'{pattern!r} not on the screen of {name}:\n{self.screen(name)}\n{self.evidence()}'
+        return found[-1]
+
+    def evidence(self) -> str:
+        logs = [f'--- {path.name}\n{path.read_text(errors="replace")[-2000:]}'
+                for path in sorted(self.tmp.glob('*.log'))]
+        return '\n'.join(logs)
+
+    def close(self) -> None:
+        try:
+            subprocess.run([TMUX, '-L', self.socket, 'kill-server'], capture_output=True,
+                           timeout=30)
+        finally:
+            for process in psutil.process_iter(['cmdline']):   # a recording left running
+                try:
+                    if 'bag_record' in ' '.join(process.info['cmdline'] or []) and \
+                            process.environ().get('ROS_DOMAIN_ID') == str(self.graph.domain_id):
+                        process.kill()
+                except (psutil.NoSuchProcess, psutil.AccessDenied):
+                    continue
+            self.stop_graph()
+            self.graph.close()
+
+
+@pytest.fixture(scope='module')
+def session(tmp_path_factory):
+    session = Session(tmp_path_factory.mktemp('console'))
+    try:
+        session.start_graph()
+        session.open_console('one')
+        yield session
+    finally:
+        session.close()
+
+
+MODEL_TORQUE = r'\* model\s+([+-]\d+\.\d+)'
+
+
+def test_screen_shows_live_values(session):
+    screen = session.wait_screen('one', r'graph: live')
+    for node in ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node'):
+        session.wait_screen('one', rf'{node}\s+up')
+    rate = session.wait_screen('one', r'/ankle/torque_command\s+(\d+\.\d) /s')
+    first = session.wait_screen('one', MODEL_TORQUE).group(1)
+    session.wait_screen('one', rf'\* model\s+(?!{re.escape(first)})[+-]\d+\.\d+')
+    session.wait_screen('one', r'range of motion \[-0\.52, \+0\.35\], soft margin 0\.10')
+    session.wait_screen('one', r'tibialis_anterior\s+quality: ok')
+    session.wait_screen('one', r'EMG stamp -> torque command here: \d+\.\d ms')
+    assert float(rate.group(1)) > 0, screen
+
+
+def test_disarm_arm_and_clear_act_on_the_can_bus(session):
+    t_disarm = time.monotonic()
+    session.keys('one', 'x')
+    assert session.spin_until(lambda: proto.EnableCommand(False) in session.frames(
+        proto.EnableCommand, t_disarm)), session.evidence()
+    session.wait_screen('one', r'DISARMED \(safe state\)')
+    session.wait_screen('one', r'disarm: disabled: safe state')
+    # disarmed, only zero torque goes out, whatever the model says
+    t_seen = time.monotonic()
+    assert session.spin_until(lambda: session.recorder.latest() > t_seen + 0.5)
+    assert {f.torque for f in session.frames(proto.TorqueCommand, t_seen)} == {0.0}
+
+    t_arm = time.monotonic()
+    session.keys('one', 'a')
+    session.wait_screen('one', r'ARM the prosthesis\?')
+    session.keys('one', 'y')
+    assert session.spin_until(lambda: proto.EnableCommand(True) in session.frames(
+        proto.EnableCommand, t_arm)), session.evidence()
+    session.wait_screen('one', r'arm: done')
+    session.wait_screen('one', r'ARMED\s+motor enabled: True')
+
+    # a device fault: clearing is refused while the device reports it, then clears
+    assert session.spin_until(lambda: session.inject.get_subscription_count() > 0)
+    session.inject.publish(String(data='fault_bits:1'))
+    session.wait_screen('one', r'device faults: overcurrent')
+    session.keys('one', 'c')
+    session.wait_screen('one', r'Clear the latched fault')
+    session.keys('one', 'y')
+    session.wait_screen('one', r'clear fault: REFUSED: \S')
+    session.inject.publish(String(data='clear'))
+    session.wait_screen('one', r'device faults: none')
+    t_clear = time.monotonic()
+    session.keys('one', 'c')
+    session.wait_screen('one', r'Clear the latched fault')
+    session.keys('one', 'y')
+    assert session.spin_until(lambda: proto.EnableCommand(True) in session.frames(
+        proto.EnableCommand, t_clear)), session.evidence()
+    session.wait_screen('one', r'clear fault: done')
+    session.wait_screen('one', r'ARMED\s+motor enabled: True')
+
+
+def _parameter(session, node: str, name: str):
+    client = AsyncParameterClient(session.probe, node)
+    assert session.spin_until(client.services_are_ready)
+    future = client.get_parameters([name])
+    assert session.spin_until(future.done)
+    return parameter_value_to_python(future.result().values[0])
+
+
+def _enter_parameter(session, index: str, value: str) -> None:
+    session.keys('one', 'p')
+    session.wait_screen('one', r'Run-time parameter to change')
+    session.keys('one', index)
+    session.wait_screen('one', r'new value:')
+    session.keys('one', value, 'Enter')
+
+
+def test_parameters_refused_as_the_node_refuses_and_set(session):
+    _enter_parameter(session, '1', '1.5')
+    session.wait_screen('one', r'msk_node: REFUSED: torque_scale = 1\.5 is outside \[0, 1\]')
+    _enter_parameter(session, '3', '100')   # in range, but the driver reads it on configure
+    session.wait_screen('one', r'safety\.max_torque = 100: REFUSED by the node: parameters are '
+                               r'read on configure')
+    _enter_parameter(session, '1', '0.25')
+    session.wait_screen('one', r'msk_node torque_scale = 0\.25: set')
+    assert _parameter(session, 'msk_node', 'torque_scale') == 0.25
+
+
+def test_two_consoles_and_only_msk_node_commands_torque(session):
+    session.open_console('two')
+    try:
+        session.wait_screen('two', r'graph: live')
+        session.wait_screen('two', r'vsem_driver_node\s+up')
+        def consoles():
+            return [n for n in session.probe.get_node_names() if n.startswith('operator_console')]
+        assert session.spin_until(lambda: len(consoles()) == 2), session.probe.get_node_names()
+        publishers = session.probe.get_publishers_info_by_topic('/ankle/torque_command')
+        assert [p.node_name for p in publishers] == ['msk_node']
+        for name in consoles():   # none of its own: only those every rclpy node has
+            topics = {topic for topic, _ in
+                      session.probe.get_publisher_names_and_types_by_node(name, '/')}
+            assert topics <= {'/rosout', '/parameter_events'}, topics
+        # what the driver itself sees (its diagnostics, on both screens)
+        for console in ('one', 'two'):
+            session.wait_screen(console, r'torque publishers: /msk_node(?!,)\s')
+    finally:
+        session.tmux('kill-session', '-t', 'two')
+
+
+MVC_FOUND = r'found: {} (\S+) V \(now 0\.001 V\)'
+
+
+def test_calibration_writes_the_values_it_showed(session):
+    before = parameters.load_yaml(session.params)
+    session.keys('one', 'm')
+    session.wait_screen('one', r'Start an MVC calibration')
+    session.keys('one', 'y')
+    session.wait_screen('one', r'TIBIALIS ANTERIOR 1/3')
+    session.wait_screen('one', r'DISARMED')   # the calibration disarmed first
+    ta = session.wait_screen('one', MVC_FOUND.format('tibialis anterior'), timeout=180.0)[1]
+    gas = session.wait_screen('one', MVC_FOUND.format('gastrocnemius'))[1]
+    session.wait_screen('one', r'previous MVC values restored until confirmed')
+    # shown, not yet written nor applied
+    assert parameters.load_yaml(session.params) == before
+    assert _parameter(session, 'activation_node', 'emg.mvc_dorsiflexor') == \
+        before.emg.mvc_dorsiflexor
+    session.keys('one', 'w')
+    session.wait_screen('one', r'calibration: written to')
+    written = parameters.load_yaml(session.params)
+    assert (f'{written.emg.mvc_dorsiflexor:.6g}', f'{written.emg.mvc_plantarflexor:.6g}') == \
+        (ta, gas)
+    assert dataclasses.replace(written, emg=before.emg) == before   # nothing else changed
+    assert _parameter(session, 'activation_node', 'emg.mvc_dorsiflexor') == \
+        written.emg.mvc_dorsiflexor
+    assert _parameter(session, 'activation_node', 'emg.mvc_plantarflexor') == \
+        written.emg.mvc_plantarflexor
+
+
+def test_recording_holds_the_session(session):
+    session.keys('one', 'r')
+    session.wait_screen('one', r'Trial name')
+    session.keys('one', 'trial_one', 'Enter')
+    session.wait_screen('one', r'REC trial_one \d+ s')   # bag_record is on the graph
+    t_start = time.monotonic()
+    # six seconds of the session; the bag holds at least two of each stream of the loop (its
+    # own stamps say so below; bag_record subscribes to the topics as it discovers them)
+    session.spin_until(lambda: time.monotonic() > t_start + 6.0, timeout=10.0)
+    (session.tmp / 'screen_recording.txt').write_text(session.screen('one'))  # README's picture
+    session.keys('one', 'r')
+    session.wait_screen('one', r'bag_record exited with 0: bag_record: wrote')
+    session.wait_screen('one', r'recording: off')
+    bag = session.record_dir / 'trial_one'
+    info = bagio.bag_info(bag)
+    stamps: dict[str, list[int]] = {}
+    for message in bagio.iter_messages(bag, ['/emg/raw', '/ankle/torque_command',
+                                             '/prosthesis/state', '/diagnostics']):
+        stamps.setdefault(message.topic, []).append(message.timestamp)
+    assert set(stamps) == {'/emg/raw', '/ankle/torque_command', '/prosthesis/state',
+                           '/diagnostics'}, info
+    for topic in ('/emg/raw', '/ankle/torque_command', '/prosthesis/state'):
+        times = stamps[topic]
+        assert (max(times) - min(times)) * 1e-9 > 2.0, (topic, len(times))
+    assert info.message_count > 1000
+
+
+def test_graph_lost_and_back(session):
+    session.stop_graph()
+    session.wait_screen('one', r'GRAPH LOST: no message for \d+\.\d s')
+    session.wait_screen('one', r'vsem_driver_node\s+MISSING')
+    session.start_graph()
+    session.wait_screen('one', r'graph: live')
+    for node in ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node'):
+        session.wait_screen('one', rf'{node}\s+up')
+    session.wait_screen('one', r'range of motion \[-0\.52, \+0\.35\]')
+
+
+def test_killing_the_console_leaves_the_loop_running(session):
+    session.keys('one', 'a')
+    session.wait_screen('one', r'ARM the prosthesis\?')
+    session.keys('one', 'y')
+    session.wait_screen('one', r'ARMED\s+motor enabled: True')
+    t_kill = time.monotonic()
+    session.console_process('one').kill()
+    session.wait_screen('one', r'console exited with status')
+    assert session.spin_until(lambda: session.recorder.latest() > t_kill + 3.0)
+    torques = [f.torque for f in session.frames(proto.TorqueCommand, t_kill)]
+    assert len(torques) > 100 and any(torque != 0.0 for torque in torques[-50:])
+    assert proto.EnableCommand(False) not in session.frames(proto.EnableCommand, t_kill)
+    assert session.script.poll() is None, session.evidence()
