@@ -133,8 +133,16 @@ if [ $SIM -eq 1 ]; then
 fi
 write_overlay || exit 2
 if [ $SIM -eq 1 ]; then
+  # the bus clients connect once: wait (up to 30 s) until the server listens, which takes
+  # seconds on a loaded machine (the log is appended to: count the server's announcements)
+  listening() { local n; n=$(grep -c 'listening on' "$LOG_DIR/can_bus.log" 2>/dev/null); echo "${n:-0}"; }
+  listening_before=$(listening)
   start can_bus vsem_driver can_loopback_server --host 127.0.0.1 --port "$CAN_PORT"
-  sleep 1
+  for _ in $(seq 300); do
+    [ "$(listening)" -gt "$listening_before" ] && break
+    kill -0 "${PIDS[can_bus]}" 2>/dev/null || break
+    sleep 0.1
+  done
   COUPLING=()
   [ $FREE_FOOT -eq 0 ] && COUPLING=(--params-file "$WEIGHT_BEARING")
   start vsem_sim_node vsem_driver vsem_sim_node --ros-args --params-file "$SIM_CONFIG" \
