@@ -293,10 +293,10 @@ def test_two_consoles_and_only_msk_node_commands_torque(session):
         assert session.spin_until(lambda: len(consoles()) == 2), session.probe.get_node_names()
         publishers = session.probe.get_publishers_info_by_topic('/ankle/torque_command')
         assert [p.node_name for p in publishers] == ['msk_node']
-        for name in consoles():   # none of its own: only those every rclpy node has
+        for name in consoles():   # none of its own: only the one every rclpy node has
             topics = {topic for topic, _ in
                       session.probe.get_publisher_names_and_types_by_node(name, '/')}
-            assert topics <= {'/rosout', '/parameter_events'}, topics
+            assert topics == {'/parameter_events'}, topics
         # what the driver itself sees (its diagnostics, on both screens)
         for console in ('one', 'two'):
             session.wait_screen(console, r'torque publishers: /msk_node(?!,)\s')

@@ -8,8 +8,9 @@ actions through :meth:`RosLink.request` (a queue) and reads what the link knows 
 loop checks before anything else, so a busy display never delays it by more than one
 ``SPIN_TIMEOUT_S``.
 
-What it can never do: command torque. It creates no publisher at all; its subscriptions are
-best effort (a slow or stopped console never holds back a publisher of the loop).
+What it can never do: command torque. It creates no publisher (rclpy's ``/parameter_events``
+one aside); its subscriptions are best effort (a slow or stopped console never holds back a
+publisher of the loop).
 """
 from __future__ import annotations
 
@@ -117,7 +118,10 @@ class RosLink:
         self._context = Context()
         rclpy.init(context=self._context, domain_id=self._domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(f'operator_console_{os.getpid()}', context=self._context)
+        # no /rosout publisher, no parameter services: rclpy's /parameter_events publisher is
+        # the only one it has
+        self._node = rclpy.create_node(f'operator_console_{os.getpid()}', context=self._context,
+                                       enable_rosout=False, start_parameter_services=False)
         self._build()
         self._executor = make_executor(context=self._context)
         self._executor.add_node(self._node)
