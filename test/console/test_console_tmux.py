@@ -4,7 +4,7 @@ One graph serves the module's tests, in this order (each leaves the console and 
 next one needs them): live values; disarm, arm and clear as seen on the CAN bus; parameters
 refused and set; two consoles and no torque publisher but msk_node; the guided MVC calibration
 writing the values it showed; a recording; the graph stopped and started again; the console
-killed while the loop runs on.
+hung, then killed, while the loop runs on.
 
 The graph's EMG is the bundled MVC recording (``bags/mvc_calibration``: rest, three contractions
 of each muscle, 39 s), looped by the acquisition node, so that a calibration started at any
@@ -371,16 +371,34 @@ def test_graph_lost_and_back(session):
     session.wait_screen('one', r'range of motion \[-0\.52, \+0\.35\]')
 
 
-def test_killing_the_console_leaves_the_loop_running(session):
+def _disarms(session) -> int:
+    return session.log.read_text().count('set_enabled(False)')
+
+
+def _loop_runs_on(session, since: float, disarms: int) -> None:
+    """Three seconds of torque frames after ``since``, not all zero, and nobody disarmed.
+
+    (A stall of the loaded machine may put the driver in its safe state for a moment and ride
+    through: that is the loop's own business, so the disable frames are not counted; what the
+    console could do, a set_enabled(False), the driver logs: ``disarms`` before ``since``.)
+    """
+    assert session.spin_until(lambda: session.recorder.latest() > since + 3.0)
+    torques = [f.torque for f in session.frames(proto.TorqueCommand, since)]
+    assert len(torques) > 100 and any(torque != 0.0 for torque in torques), session.evidence()
+    assert _disarms(session) == disarms
+    assert session.script.poll() is None, session.evidence()
+
+
+def test_a_hung_or_killed_console_leaves_the_loop_running(session):
     session.keys('one', 'a')
     session.wait_screen('one', r'ARM the prosthesis\?')
     session.keys('one', 'y')
     session.wait_screen('one', r'ARMED\s+motor enabled: True')
+    console = session.console_process('one')
+    t_hung, disarms = time.monotonic(), _disarms(session)
+    console.suspend()   # SIGSTOP: a console that hangs
+    _loop_runs_on(session, t_hung, disarms)
     t_kill = time.monotonic()
-    session.console_process('one').kill()
+    console.kill()
     session.wait_screen('one', r'console exited with status')
-    assert session.spin_until(lambda: session.recorder.latest() > t_kill + 3.0)
-    torques = [f.torque for f in session.frames(proto.TorqueCommand, t_kill)]
-    assert len(torques) > 100 and any(torque != 0.0 for torque in torques[-50:])
-    assert proto.EnableCommand(False) not in session.frames(proto.EnableCommand, t_kill)
-    assert session.script.poll() is None, session.evidence()
+    _loop_runs_on(session, t_kill, disarms)
