@@ -69,6 +69,7 @@ class Session:
             parameters.load_yaml(CONFIG / 'msk_params_synthetic_subject.yaml'),
             **{'emg.mvc_dorsiflexor': 1e-3, 'emg.mvc_plantarflexor': 1e-3}), self.params)
         self.socket = f'emg-ankle-console-test-{os.getpid()}'
+        self.socket_path: Path | None = None
         self.script: subprocess.Popen | None = None
         self.recorder: FrameRecorder | None = None
         self.starts = 0
@@ -134,6 +135,7 @@ class Session:
     def open_console(self, name: str) -> None:
         self.tmux('new-session', '-d', '-s', name, '-x', str(COLUMNS), '-y', str(LINES),
                   f'bash {shlex.quote(str(self.wrapper))} {name}')
+        self.socket_path = Path(self.tmux('display-message', '-p', '#{socket_path}').strip())
 
     def console_process(self, name: str) -> psutil.Process:
         shell = psutil.Process(int(self.tmux('display-message', '-p', '-t', name,
@@ -176,6 +178,8 @@ class Session:
         try:
             subprocess.run([TMUX, '-L', self.socket, 'kill-server'], capture_output=True,
                            timeout=30)
+            if self.socket_path is not None:   # the server leaves its socket file behind
+                self.socket_path.unlink(missing_ok=True)
         finally:
             for process in psutil.process_iter(['cmdline']):   # a recording left running
                 try:
