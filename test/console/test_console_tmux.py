@@ -342,9 +342,16 @@ def test_recording_holds_the_session(session):
     session.wait_screen('one', r'Trial name')
     session.keys('one', 'trial_one', 'Enter')
     session.wait_screen('one', r'REC trial_one \d+ s')   # bag_record is on the graph
+    # bag_record subscribes to the topics as it discovers them (seconds on a loaded machine):
+    # the window starts once it is subscribed to every stream the test reads back
+    streams = ('/emg/raw', '/ankle/torque_command', '/prosthesis/state', '/diagnostics')
+    assert session.spin_until(lambda: all(
+        any(info.node_name == 'bag_record'
+            for info in session.probe.get_subscriptions_info_by_topic(topic))
+        for topic in streams)), 'bag_record did not subscribe to the streams'
     t_start = time.monotonic()
     # six seconds of the session; the bag holds at least two of each stream of the loop (its
-    # own stamps say so below; bag_record subscribes to the topics as it discovers them)
+    # own stamps say so below)
     session.spin_until(lambda: time.monotonic() > t_start + 6.0, timeout=10.0)
     (session.tmp / 'screen_recording.txt').write_text(session.screen('one'))  # README's picture
     session.keys('one', 'r')
