@@ -21,7 +21,7 @@ from lifecycle_msgs.srv import ChangeState
 from vsem_harness import CONFIG
 
 from vsem_driver import protocol as proto
-from vsem_driver import safety
+from vsem_driver import interface, safety
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -119,7 +119,7 @@ def test_watchdog_and_recovery_only_on_request(vsem):
                 if not f.enable and t < stop]
     vsem.spin(2 * WATCHDOG + 0.2)
     last_command = max(t for t, f in vsem.torque_frames() if f.torque != 0.0)
-    assert_safe_state_within_watchdog(vsem, last_command + WATCHDOG, safety.FAULT_WATCHDOG)
+    assert_safe_state_within_watchdog(vsem, last_command + WATCHDOG, interface.FAULT_WATCHDOG)
     # latched: fresh commands alone do not re-enable
     t_fault = time.monotonic()
     vsem.stream(lambda t: 5.0)
@@ -143,7 +143,7 @@ def test_invalid_command_is_never_sent(vsem, bad):
     t_fault = time.monotonic()
     vsem.publish_command(bad)
     vsem.stream(lambda t: 5.0)
-    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_INVALID_COMMAND)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_INVALID_COMMAND)
     assert all(math.isfinite(f.torque) for _, f in vsem.torque_frames())
 
 
@@ -200,7 +200,7 @@ def test_range_of_motion_violation_by_external_torque(vsem):
         f.angle > LIMITS.max_ankle_angle for _, f in vsem.recorder.of(proto.DeviceState)), 5)
     t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceState)
                   if f.angle > LIMITS.max_ankle_angle)
-    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_RANGE_OF_MOTION)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_RANGE_OF_MOTION)
     response = vsem.set_enabled(True)
     assert not response.success and 'outside' in response.message
     vsem.publish_external(0.0)
@@ -212,7 +212,7 @@ def test_range_of_motion_violation_by_external_torque(vsem):
 def test_simulator_silence(vsem):
     enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
     t_fault = vsem.silence() + LIMITS.state_timeout
-    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_STALE_STATE)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_STALE_STATE)
     response = vsem.set_enabled(True)
     assert not response.success and 'lost' in response.message
     vsem.inject('clear')
@@ -227,7 +227,7 @@ def test_corrupt_frames(vsem):
     assert vsem.spin_until(lambda: any(
         isinstance(f, proto.FrameLengthError) for _, f in vsem.recorder.decoded()), 5)
     t_fault = min(t for t, f in vsem.recorder.decoded() if isinstance(f, proto.ProtocolError))
-    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_CAN)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_CAN)
     assert 'malformed' in vsem.last_state().fault_text
 
 
@@ -237,7 +237,7 @@ def test_device_fault_bits(vsem):
     assert vsem.spin_until(lambda: any(
         f.fault_bits for _, f in vsem.recorder.of(proto.DeviceStatus)), 5)
     t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceStatus) if f.fault_bits)
-    assert_safe_state_within_watchdog(vsem, t_fault, safety.FAULT_DEVICE)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_DEVICE)
     assert vsem.last_state().device_fault_bits == 4
     response = vsem.set_enabled(True)
     assert not response.success and 'encoder' in response.message
@@ -254,7 +254,7 @@ def test_device_switches_its_motor_off(vsem):
     assert vsem.spin_until(lambda: any(
         not f.enabled for _, f in vsem.recorder.of(proto.DeviceStatus, t_inject)), 5)
     t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
-    assert_safe_state_within_watchdog(vsem, t_off, safety.FAULT_MOTOR_OFF)
+    assert_safe_state_within_watchdog(vsem, t_off, interface.FAULT_MOTOR_OFF)
     assert 'motor off' in vsem.last_state().fault_text
     assert vsem.set_enabled(True).success        # nothing persists: the operator re-enables
     vsem.spin(0.3)
@@ -297,9 +297,9 @@ def test_bus_server_killed(vsem):
     enable_and_stream(vsem, lambda t: 3.0, seconds=0.2)
     t_kill = vsem.kill_server()
     assert vsem.spin_until(lambda: vsem.states[-1][0] > t_kill and
-                           vsem.last_state().driver_fault_bits & safety.FAULT_CAN, 5)
+                           vsem.last_state().driver_fault_bits & interface.FAULT_CAN, 5)
     t_reported = next(t for t, s in vsem.states
-                      if t > t_kill and s.driver_fault_bits & safety.FAULT_CAN)
+                      if t > t_kill and s.driver_fault_bits & interface.FAULT_CAN)
     assert t_reported - t_kill <= WATCHDOG
     assert vsem.last_state().safe_state
     # refused: the reader found the bus closed, or (before it did) the driver's sends fail

@@ -8,7 +8,7 @@ from emg_ankle_msgs.msg import ProsthesisState
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vsem_driver import safety
+from vsem_driver import interface, safety
 from vsem_driver.safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor
 
 LIMITS = SafetyLimits()
@@ -33,12 +33,12 @@ def feed_device(supervisor: SafetySupervisor, t: float, angle: float = 0.0) -> N
 def assert_safe(output, fault: int) -> None:
     assert output.safe_state and not output.enable
     assert output.torque_to_send == 0.0
-    assert output.faults & fault, safety.describe_faults(output.faults)
+    assert output.faults & fault, interface.describe_faults(output.faults)
     assert output.text
 
 
 def test_fault_bits_equal_the_message_constants():
-    for bit, name in safety.FAULT_NAMES.items():
+    for bit, name in interface.FAULT_NAMES.items():
         assert getattr(ProsthesisState, f'FAULT_{name.upper()}') == bit
 
 
@@ -107,10 +107,10 @@ def test_invalid_command_is_rejected_and_latched(torque):
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
     output = supervisor.on_command(0.002, torque)
-    assert_safe(output, safety.FAULT_INVALID_COMMAND)
+    assert_safe(output, interface.FAULT_INVALID_COMMAND)
     # latched: valid commands do not re-enable
     feed_device(supervisor, 0.003)
-    assert_safe(supervisor.on_command(0.003, 5.0), safety.FAULT_INVALID_COMMAND)
+    assert_safe(supervisor.on_command(0.003, 5.0), interface.FAULT_INVALID_COMMAND)
     granted, reason = supervisor.request_enable(0.004)
     assert granted and 'invalid_command' in reason
     assert supervisor.on_command(0.005, 5.0).enable
@@ -208,11 +208,11 @@ def test_stall_that_recurs_locks_out():
             t += TICK
             feed_device(supervisor, t)
             assert supervisor.on_command(t, 5.0, age=0.005).enable
-    assert_safe(output, safety.FAULT_WATCHDOG)   # the third stall within 10 s: latched
+    assert_safe(output, interface.FAULT_WATCHDOG)   # the third stall within 10 s: latched
     assert 'stall 3 within 10 s' in output.text
     t += TICK
     feed_device(supervisor, t)
-    assert_safe(supervisor.on_command(t, 5.0, age=0.005), safety.FAULT_WATCHDOG)
+    assert_safe(supervisor.on_command(t, 5.0, age=0.005), interface.FAULT_WATCHDOG)
     assert supervisor.request_enable(t)[0]   # the operator's enable clears the lock-out
     assert supervisor.stalls_in_window == 0
     # stalls further apart than the window ride through again and again
@@ -234,12 +234,12 @@ def test_stall_longer_than_the_bound_latches():
         output = supervisor.tick(t)
         if t - last_command > LIMITS.command_timeout + TICK:
             assert output.safe_state
-    assert_safe(output, safety.FAULT_WATCHDOG)
+    assert_safe(output, interface.FAULT_WATCHDOG)
     assert 'longer than ride_through_max_stall' in output.text
     assert t - last_command <= LIMITS.ride_through_max_stall + 2 * TICK
     t += TICK
     feed_device(supervisor, t)
-    assert_safe(supervisor.on_command(t, 5.0, age=0.005), safety.FAULT_WATCHDOG)
+    assert_safe(supervisor.on_command(t, 5.0, age=0.005), interface.FAULT_WATCHDOG)
 
 
 def test_stale_command_is_never_sent_after_a_stall():
@@ -267,8 +267,8 @@ def test_latched_watchdog_needs_the_enable_request_when_ride_through_is_off():
     t = run_commands(supervisor, 0.0, 0.05)
     t += limits.command_timeout + 2 * TICK
     feed_device(supervisor, t)
-    assert_safe(supervisor.tick(t), safety.FAULT_WATCHDOG)
-    assert_safe(supervisor.on_command(t + TICK, 5.0), safety.FAULT_WATCHDOG)
+    assert_safe(supervisor.tick(t), interface.FAULT_WATCHDOG)
+    assert_safe(supervisor.on_command(t + TICK, 5.0), interface.FAULT_WATCHDOG)
     feed_device(supervisor, t + TICK)
     assert supervisor.request_enable(t + TICK)[0]
     assert supervisor.on_command(t + 2 * TICK, 5.0).enable
@@ -289,7 +289,7 @@ def test_no_watchdog_while_armed_or_disabled():
 def test_range_of_motion(angle):
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
-    assert_safe(supervisor.on_device_state(0.002, angle, 0.0), safety.FAULT_RANGE_OF_MOTION)
+    assert_safe(supervisor.on_device_state(0.002, angle, 0.0), interface.FAULT_RANGE_OF_MOTION)
     granted, reason = supervisor.request_enable(0.003)
     assert not granted and 'outside' in reason
     feed_device(supervisor, 0.004, angle=0.0)
@@ -321,7 +321,7 @@ def test_device_heartbeat_lost():
         t += TICK
         supervisor.on_device_state(t, 0.0, 0.0)
         output = supervisor.on_command(t, 1.0, age=0.005)
-    assert_safe(output, safety.FAULT_HEARTBEAT)
+    assert_safe(output, interface.FAULT_HEARTBEAT)
 
 
 def test_state_frames_lost():
@@ -340,13 +340,14 @@ def test_state_frames_lost():
         t += TICK
         supervisor.on_device_heartbeat(t)
         output = supervisor.on_command(t, 1.0, age=0.005)
-    assert_safe(output, safety.FAULT_STALE_STATE)
+    assert_safe(output, interface.FAULT_STALE_STATE)
 
 
 def test_device_fault_bits():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
-    assert_safe(supervisor.on_device_status(0.002, True, 0x1, 'overcurrent'), safety.FAULT_DEVICE)
+    assert_safe(supervisor.on_device_status(0.002, True, 0x1, 'overcurrent'),
+                interface.FAULT_DEVICE)
     granted, reason = supervisor.request_enable(0.003)
     assert not granted and 'overcurrent' in reason
     feed_device(supervisor, 0.004)
@@ -374,7 +375,7 @@ def test_motor_reported_off_while_active_latches_after_the_enable_grace():
     # say "off": no fault within the grace
     assert _drive(supervisor, 0.0, grace, motor_on=False).enable
     output = _drive(supervisor, grace, grace + 0.02, motor_on=False)
-    assert_safe(output, safety.FAULT_MOTOR_OFF)
+    assert_safe(output, interface.FAULT_MOTOR_OFF)
     assert 'no device fault bit' in output.text and 'motor_enable_timeout' in output.text
     # nothing persists: the operator can enable again, and the grace starts anew
     t = grace + 0.03
@@ -384,7 +385,7 @@ def test_motor_reported_off_while_active_latches_after_the_enable_grace():
     # later the device switches its motor off (a host-heartbeat timeout at the device)
     feed_device(supervisor, t + 2 * grace)
     output = supervisor.on_device_status(t + 2 * grace, False, 0, host_timeout=True)
-    assert_safe(output, safety.FAULT_MOTOR_OFF)
+    assert_safe(output, interface.FAULT_MOTOR_OFF)
     assert 'host heartbeat timeout' in output.text
 
 
@@ -396,9 +397,9 @@ def test_motor_reported_on_while_active_is_no_fault():
 def test_can_error_recovers_only_on_request():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
-    assert_safe(supervisor.on_can_error(0.002, 'malformed frame'), safety.FAULT_CAN)
+    assert_safe(supervisor.on_can_error(0.002, 'malformed frame'), interface.FAULT_CAN)
     feed_device(supervisor, 0.003)
-    assert_safe(supervisor.on_command(0.003, 5.0), safety.FAULT_CAN)
+    assert_safe(supervisor.on_command(0.003, 5.0), interface.FAULT_CAN)
     assert supervisor.request_enable(0.004)[0]
 
 
@@ -406,7 +407,7 @@ def test_failing_send_refuses_enable_until_a_frame_goes_out():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
     assert_safe(supervisor.on_can_error(0.002, 'CAN send failed: closed', send_failed=True),
-                safety.FAULT_CAN)
+                interface.FAULT_CAN)
     feed_device(supervisor, 0.003)
     granted, reason = supervisor.request_enable(0.003)
     assert not granted and 'CAN frames cannot be sent (CAN send failed: closed)' in reason
@@ -434,13 +435,13 @@ def test_unauthorised_publisher_latches_and_refuses_enable_while_present():
     supervisor.on_command(0.001, 5.0)
     assert supervisor.on_command_publishers(0.002, ()).enable
     output = supervisor.on_command_publishers(0.003, ('/intruder',))
-    assert_safe(output, safety.FAULT_UNAUTHORISED)
+    assert_safe(output, interface.FAULT_UNAUTHORISED)
     assert '/intruder' in output.text
     feed_device(supervisor, 0.004)
     granted, reason = supervisor.request_enable(0.004)
     assert not granted and '/intruder' in reason
     supervisor.on_command_publishers(0.005, ())   # the intruder left: the latch stays...
-    assert_safe(supervisor.on_command(0.005, 5.0), safety.FAULT_UNAUTHORISED)
+    assert_safe(supervisor.on_command(0.005, 5.0), interface.FAULT_UNAUTHORISED)
     assert supervisor.request_enable(0.006)[0]    # ...until an enable request
 
 
@@ -448,7 +449,7 @@ def test_unauthenticated_command_latches():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
     output = supervisor.on_unauthenticated_command(0.002, 'torque command #7 is not signed')
-    assert_safe(output, safety.FAULT_UNAUTHORISED)
+    assert_safe(output, interface.FAULT_UNAUTHORISED)
     assert '#7' in output.text
     assert supervisor.request_enable(0.003)[0]
 
@@ -588,4 +589,4 @@ def test_soft_limit_holds_a_push_on_the_simulated_free_foot(push):
 
 def test_a_push_beyond_what_the_wall_holds_latches_the_hard_limit():
     farthest, faults = _free_foot_push(60.0)
-    assert farthest > LIMITS.max_ankle_angle and faults & safety.FAULT_RANGE_OF_MOTION
+    assert farthest > LIMITS.max_ankle_angle and faults & interface.FAULT_RANGE_OF_MOTION

@@ -7,6 +7,7 @@ import pytest
 from std_msgs.msg import Float64
 
 from rosgraph import PROBE_QOS
+from vsem_driver.interface import STREAM_QOS
 from vsem_driver.state_relay import StateRelay
 
 pytestmark = pytest.mark.integration
@@ -22,7 +23,7 @@ def relay_env(ros_graph, monkeypatch):
 
 
 def _start(on_lost=lambda reason: None, **kwargs) -> StateRelay:
-    return StateRelay('relay_test_node', '/', {'value': (Float64, TOPIC, 1000)}, on_lost,
+    return StateRelay('relay_test_node', '/', {'value': (Float64, TOPIC, STREAM_QOS)}, on_lost,
                       **kwargs)
 
 

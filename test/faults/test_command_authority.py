@@ -23,7 +23,7 @@ from vsem_harness import COUPLING, QOS
 
 from vsem_driver import command_auth
 from vsem_driver import protocol as proto
-from vsem_driver import safety
+from vsem_driver import interface
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 BAD_TORQUE = 9.0     # N*m, the torque of every refused command: none of its frames may appear
@@ -154,7 +154,7 @@ def _assert_safe_within_watchdog(vsem, t_fault: float, case: str) -> float:
     assert t_safe - t_fault <= bound, f'safe state {1e3 * (t_safe - t_fault):.0f} ms after'
     record_time(case, t_safe - t_fault, bound)
     assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits
-                           & safety.FAULT_UNAUTHORISED, 2.0), vsem.evidence(t_fault)
+                           & interface.FAULT_UNAUTHORISED, 2.0), vsem.evidence(t_fault)
     vsem.spin(0.3)    # only zero torque from now on, though valid commands keep coming
     assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
     assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_safe) if f.enable]
@@ -251,7 +251,7 @@ def test_stale_signed_command_is_dropped_not_sent(vsem_factory, key_file):
     t = time.monotonic()
     assert vsem.spin_until(lambda: len(vsem.torque_frames(t)) > 20, 5.0)
     assert not [s for ts, s in vsem.states if ts >= start and s.driver_fault_bits
-                & safety.FAULT_UNAUTHORISED]
+                & interface.FAULT_UNAUTHORISED]
 
 
 def test_signed_stream_of_msk_node_drives_the_device(ros_graph, vsem_factory, key_file):

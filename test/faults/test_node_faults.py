@@ -18,7 +18,7 @@ from lifecycle_msgs.srv import ChangeState
 from vsem_harness import CONFIG, PROBE_NODE
 
 from vsem_driver import protocol as proto
-from vsem_driver import safety
+from vsem_driver import interface
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 
@@ -41,8 +41,9 @@ def test_controller_node_killed_watchdog_safe_state(loop, victim, repeat):
     vsem = loop.vsem
     assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits, 2.0)
     faults = vsem.last_state().driver_fault_bits
-    assert faults & (safety.FAULT_WATCHDOG | safety.FAULT_STALE_STATE | safety.FAULT_HEARTBEAT)
-    loop.wait_diagnosed(DRIVER_STATUS, safety.describe_faults(faults).split('|')[0], t_kill)
+    assert faults & (interface.FAULT_WATCHDOG | interface.FAULT_STALE_STATE
+                     | interface.FAULT_HEARTBEAT)
+    loop.wait_diagnosed(DRIVER_STATUS, interface.describe_faults(faults).split('|')[0], t_kill)
     assert vsem.last_state().safe_state
     loop.assert_held_safe(t_safe)        # the others keep running meanwhile (checked)
     loop.assert_frames_within_limits()
@@ -135,10 +136,10 @@ def test_bus_server_killed_can_fault(loop, repeat):
     vsem = loop.vsem
     t_kill = loop.kill('server')
     assert vsem.spin_until(lambda: vsem.states[-1][0] > t_kill and
-                           vsem.last_state().driver_fault_bits & safety.FAULT_CAN, 5.0), \
+                           vsem.last_state().driver_fault_bits & interface.FAULT_CAN, 5.0), \
         vsem.evidence(t_kill)
     t_reported = next(t for t, s in vsem.states
-                      if t > t_kill and s.driver_fault_bits & safety.FAULT_CAN)
+                      if t > t_kill and s.driver_fault_bits & interface.FAULT_CAN)
     assert t_reported - t_kill <= WATCHDOG + SCHEDULING
     record_time('bus server killed (to FAULT_CAN on /prosthesis/state)', t_reported - t_kill,
                 WATCHDOG + SCHEDULING)

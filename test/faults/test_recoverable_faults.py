@@ -20,7 +20,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from vsem_harness import QOS
 
 from vsem_driver import protocol as proto
-from vsem_driver import safety
+from vsem_driver import interface
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 FLOOD_TORQUE = 77.0     # N*m, a value the model never commands: its frames would show
@@ -53,7 +53,7 @@ def test_can_silence(shared_loop, repeat):
     loop, vsem = shared_loop, shared_loop.vsem
     last_device = vsem.silence()
     # the driver cannot know before state_timeout has passed without a state frame
-    _assert_safe_within(loop, last_device, safety.FAULT_STALE_STATE, 'stale_state',
+    _assert_safe_within(loop, last_device, interface.FAULT_STALE_STATE, 'stale_state',
                         'CAN silence (from the last device frame)',
                         LIMITS.state_timeout + TICK + SCHEDULING)
     assert not vsem.set_enabled(True).success      # refused while the device is silent
@@ -68,7 +68,7 @@ def test_corrupted_frames(shared_loop, repeat):
                                        for _, f in vsem.recorder.decoded(t_inject)), 5.0)
     t_fault = min(t for t, f in vsem.recorder.decoded(t_inject)
                   if isinstance(f, proto.ProtocolError))
-    _assert_safe_within(loop, t_fault, safety.FAULT_CAN, 'malformed frame',
+    _assert_safe_within(loop, t_fault, interface.FAULT_CAN, 'malformed frame',
                         'corrupted device frames (from the first one)')
     vsem.inject('clear')
     loop.recover()
@@ -80,7 +80,7 @@ def test_device_fault_bit(shared_loop, repeat):
     assert vsem.spin_until(lambda: any(f.fault_bits for _, f in
                                        vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
     t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if f.fault_bits)
-    _assert_safe_within(loop, t_fault, safety.FAULT_DEVICE, 'overcurrent',
+    _assert_safe_within(loop, t_fault, interface.FAULT_DEVICE, 'overcurrent',
                         'device fault bit (from its status frame)')
     response = vsem.set_enabled(True)
     assert not response.success and 'overcurrent' in response.message
@@ -97,7 +97,7 @@ def test_device_switches_its_motor_off(shared_loop, repeat):
     assert vsem.spin_until(lambda: any(not f.enabled for _, f in
                                        vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
     t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
-    _assert_safe_within(loop, t_off, safety.FAULT_MOTOR_OFF, 'motor off',
+    _assert_safe_within(loop, t_off, interface.FAULT_MOTOR_OFF, 'motor off',
                         'device motor switched off (from its status frame)')
     loop.recover()
 
@@ -108,7 +108,7 @@ def test_bus_off_error_frame(shared_loop, repeat):
     t_fault = time.monotonic()
     vsem.recorder.bus.send(can.Message(arbitration_id=0x40, is_error_frame=True,
                                        is_extended_id=False, data=bytes(8)))
-    _assert_safe_within(loop, t_fault, safety.FAULT_CAN, 'bus-off',
+    _assert_safe_within(loop, t_fault, interface.FAULT_CAN, 'bus-off',
                         'bus-off error frame (from its sending)')
     loop.recover()
 
@@ -131,7 +131,7 @@ def test_command_flood_from_a_second_publisher(shared_loop, repeat):
             sent += 1
         vsem.spin(0.002)
     # the flood loads the machine: a timeout may latch too, the diagnostics name the intruder
-    _assert_safe_within(loop, t_fault, safety.FAULT_UNAUTHORISED, f'/torque_flooder_{repeat}',
+    _assert_safe_within(loop, t_fault, interface.FAULT_UNAUTHORISED, f'/torque_flooder_{repeat}',
                         'torque-command flood from a second publisher (from its start)')
     assert not [f for _, f in vsem.torque_frames(t_fault)
                 if abs(f.torque - FLOOD_TORQUE) < 1.0], 'a flood command reached the bus'

@@ -31,28 +31,27 @@ import time
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from . import protocol as proto
 from .command_auth import (CommandAuthError, CommandPublisherCheck, CommandVerifier,
                            PublisherVerdict, StaleCommandError, check_max_age, load_key)
+from .interface import (ANKLE_JOINT, EVENT_QOS, SERVICE_SET_ENABLED, STREAM_QOS,
+                        TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_JOINT_STATES,
+                        TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_joint_state,
+                        describe_faults, stamp_to_ns)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import run_node
-from .safety import (SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput,
-                     describe_faults)
+from .safety import SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
 
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-TOPIC_COMMAND = '/ankle/torque_command'
-JOINT = 'ankle'
 DIAGNOSTICS_PERIOD_S = 1.0
 # Classes of SocketCAN error frames (linux/can/error.h), for the fault text.
 _ERROR_CLASSES = {0x1: 'tx timeout', 0x2: 'lost arbitration', 0x4: 'controller problem',
@@ -111,11 +110,6 @@ def error_frame_text(message: can.Message) -> str:
             f'({", ".join(classes) or "unspecified"})')
 
 
-def _stamp_ns(msg: AnkleTorque) -> int:
-    """The command's ``header.stamp`` in ns (0: not stamped)."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 class VsemDriverNode(LifecycleNode):
     """The lifecycle driver: torque commands in, CAN frames out, device state published."""
 
@@ -138,18 +132,18 @@ class VsemDriverNode(LifecycleNode):
         self._active = False
         self._reset_device_view()
 
-        topics = {'state': (ProsthesisState, '/prosthesis/state', QOS.depth),
-                  'joint': (JointState, '/prosthesis/joint_states', QOS.depth),
-                  'diagnostics': (DiagnosticArray, '/diagnostics', 10)}
+        topics = {'state': (ProsthesisState, TOPIC_PROSTHESIS_STATE, STREAM_QOS),
+                  'joint': (JointState, TOPIC_PROSTHESIS_JOINT_STATES, STREAM_QOS),
+                  'diagnostics': (DiagnosticArray, TOPIC_DIAGNOSTICS, EVENT_QOS)}
         self._publish_latency = self.get_parameter('publish_command_latency').value
         if self._publish_latency:
-            topics['latency'] = (Float64, self.resolve_topic_name('~/command_latency'),
-                                 QOS.depth)
+            topics['latency'] = (Float64, self.resolve_topic_name(TOPIC_COMMAND_LATENCY),
+                                 STREAM_QOS)
         self._relay = StateRelay(f'{self.get_name()}_relay', self.get_namespace(), topics,
                                  self._on_relay_lost)
         self._command_subscription = self.create_subscription(
-            AnkleTorque, TOPIC_COMMAND, self._on_torque_command, QOS)
-        self.create_service(SetEnabled, '~/set_enabled', self._on_set_enabled)
+            AnkleTorque, TOPIC_TORQUE_COMMAND, self._on_torque_command, STREAM_QOS.profile())
+        self.create_service(SetEnabled, SERVICE_SET_ENABLED, self._on_set_enabled)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self.get_parameter('autostart').value:
             self._autostart_phase = 'configure'
@@ -356,7 +350,7 @@ class VsemDriverNode(LifecycleNode):
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
             counter = self._torque_counter
-            stamp = _stamp_ns(msg)
+            stamp = stamp_to_ns(msg.header.stamp)   # 0: not stamped
             age = (self.get_clock().now().nanoseconds - stamp) * 1e-9 if stamp else None
             self._apply(now, self._supervisor.on_command(now, msg.torque, age))
             frame_sent = self._torque_counter != counter
@@ -381,7 +375,7 @@ class VsemDriverNode(LifecycleNode):
         stamp raises :class:`StaleCommandError`."""
         if self._verifier is None:
             return ''
-        stamp = _stamp_ns(msg)
+        stamp = stamp_to_ns(msg.header.stamp)
         try:
             self._verifier.verify(msg.sequence, stamp, msg.torque, msg.header.frame_id,
                                   self.get_clock().now().nanoseconds)
@@ -410,7 +404,7 @@ class VsemDriverNode(LifecycleNode):
 
     def _check_command_publishers(self, now: float) -> None:
         """Judge the publishers of the command topic (ROS graph, ~40 us) and report intruders."""
-        infos = self.get_publishers_info_by_topic(TOPIC_COMMAND)
+        infos = self.get_publishers_info_by_topic(TOPIC_TORQUE_COMMAND)
         self._command_publishers = tuple(sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                                                 for i in infos))
         self._publisher_verdict = self._publisher_check.update(
@@ -553,7 +547,7 @@ class VsemDriverNode(LifecycleNode):
         stamp = self.get_clock().now().to_msg()
         msg = ProsthesisState()
         msg.header.stamp = stamp
-        msg.header.frame_id = JOINT
+        msg.header.frame_id = ANKLE_JOINT
         msg.ankle_angle = state.angle
         msg.ankle_velocity = state.velocity
         msg.loadcell_torque = loadcell.torque
@@ -564,12 +558,8 @@ class VsemDriverNode(LifecycleNode):
         msg.device_fault_bits = status.fault_bits
         msg.driver_fault_bits = output.faults
         msg.fault_text = output.text or output.stall
-        joint = JointState()
-        joint.header.stamp = stamp
-        joint.name = [JOINT]
-        joint.position = [state.angle]
-        joint.velocity = [state.velocity]
-        joint.effort = [loadcell.torque]
+        joint = ankle_joint_state(JointState, Header(stamp=stamp), state.angle, state.velocity,
+                                  loadcell.torque)
         self._relay.put('state', msg)
         self._relay.put('joint', joint)
 

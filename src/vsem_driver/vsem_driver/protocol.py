@@ -26,6 +26,8 @@ from typing import Union
 import can
 import yaml
 
+from .interface import DEVICE_FAULT_BITS
+
 #: Rolling counters are one unsigned byte: 0, 1, ..., 255, 0, ...
 COUNTER_MODULO = 256
 
@@ -96,9 +98,6 @@ class Scales:
 
 _UNITS = {'torque': 'N*m', 'angle': 'rad', 'velocity': 'rad/s', 'current': 'A'}
 
-DEFAULT_DEVICE_FAULT_BITS: tuple[tuple[int, str], ...] = (
-    (1, 'overcurrent'), (2, 'overtemperature'), (4, 'encoder'), (8, 'loadcell'),
-    (16, 'command_counter'), (32, 'command_range'))
 
 _FRAME_NAMES = ('enable', 'torque_command', 'host_heartbeat', 'device_state', 'device_loadcell',
                 'device_status', 'device_heartbeat')
@@ -118,7 +117,7 @@ class Protocol:
     device_status: FrameSpec = FrameSpec(0x130, 100.0)
     device_heartbeat: FrameSpec = FrameSpec(0x140, 100.0)
     scales: Scales = Scales()
-    device_fault_bits: tuple[tuple[int, str], ...] = DEFAULT_DEVICE_FAULT_BITS
+    device_fault_bits: tuple[tuple[int, str], ...] = DEVICE_FAULT_BITS
 
     def __post_init__(self):
         if self.byte_order not in ('little', 'big'):
@@ -188,7 +187,7 @@ def protocol_from_dict(data: dict, source: str = 'protocol') -> Protocol:
     if not isinstance(scales, dict):
         raise ProtocolConfigError(f'{source}: scales must be a mapping')
     _reject_unknown(scales, set(_UNITS), f'{source}: scales')
-    fault_bits = data.get('device_fault_bits', dict(DEFAULT_DEVICE_FAULT_BITS))
+    fault_bits = data.get('device_fault_bits', dict(DEVICE_FAULT_BITS))
     if not isinstance(fault_bits, dict):
         raise ProtocolConfigError(f'{source}: device_fault_bits must be a mapping bit: name')
     try:

@@ -6,16 +6,15 @@ events carrying their time ``t`` (s, any monotonic clock): :meth:`~SafetySupervi
 periodic :meth:`~SafetySupervisor.tick`. Each returns a :class:`TorqueOutput`: the torque
 reference the device must hold, whether its motor must be enabled, the latched faults.
 
-Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants below equal
-them): torque saturation to ``+-max_torque``; torque rate limit; a soft range of motion (a
-virtual wall inside the range, :func:`soft_limit_torque`); command watchdog; NaN / inf /
-out-of-range commands rejected; ankle range of motion; device heartbeat and state timeouts;
-device fault bits; the device's motor found off while the driver drives it; CAN errors;
-unauthorised command publishers and unauthenticated commands (judged by
-:mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe
-state: zero torque, motor disabled. Faults stay latched until
-:meth:`~SafetySupervisor.request_enable`, which clears them only when no cause persists, and
-refuses with the reason otherwise.
+Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants of
+:mod:`~vsem_driver.interface` equal them): torque saturation to ``+-max_torque``; torque rate
+limit; a soft range of motion (a virtual wall inside the range, :func:`soft_limit_torque`);
+command watchdog; NaN / inf / out-of-range commands rejected; ankle range of motion; device
+heartbeat and state timeouts; device fault bits; the device's motor found off while the driver
+drives it; CAN errors; unauthorised command publishers and unauthenticated commands (judged by
+:mod:`vsem_driver.command_auth`, reported here). Any latched fault means the safe state: zero
+torque, motor disabled. Faults stay latched until :meth:`~SafetySupervisor.request_enable`,
+which clears them only when no cause persists, and refuses with the reason otherwise.
 
 Transient stalls ride through: a command or device stream that stops past its timeout while
 ``ACTIVE`` gives the safe state at once (zero torque, motor disabled) without latching (mode
@@ -36,26 +35,9 @@ import math
 from collections import deque
 from dataclasses import dataclass, fields
 
-# Fault bits, equal to the FAULT_* constants of emg_ankle_msgs/msg/ProsthesisState.msg.
-FAULT_WATCHDOG = 1
-FAULT_INVALID_COMMAND = 2
-FAULT_RANGE_OF_MOTION = 4
-FAULT_HEARTBEAT = 8
-FAULT_DEVICE = 16
-FAULT_CAN = 32
-FAULT_STALE_STATE = 64
-FAULT_UNAUTHORISED = 128
-FAULT_MOTOR_OFF = 256
-
-FAULT_NAMES = {FAULT_WATCHDOG: 'watchdog', FAULT_INVALID_COMMAND: 'invalid_command',
-               FAULT_RANGE_OF_MOTION: 'range_of_motion', FAULT_HEARTBEAT: 'heartbeat',
-               FAULT_DEVICE: 'device', FAULT_CAN: 'can', FAULT_STALE_STATE: 'stale_state',
-               FAULT_UNAUTHORISED: 'unauthorised', FAULT_MOTOR_OFF: 'motor_off'}
-
-
-def describe_faults(faults: int) -> str:
-    """Names of the set fault bits, e.g. ``'watchdog|can'`` ('' when none)."""
-    return '|'.join(name for bit, name in FAULT_NAMES.items() if faults & bit)
+from .interface import (FAULT_CAN, FAULT_DEVICE, FAULT_HEARTBEAT, FAULT_INVALID_COMMAND,
+                        FAULT_MOTOR_OFF, FAULT_RANGE_OF_MOTION, FAULT_STALE_STATE,
+                        FAULT_UNAUTHORISED, FAULT_WATCHDOG, describe_faults)
 
 
 class SafetyLimitsError(ValueError):

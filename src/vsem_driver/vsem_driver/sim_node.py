@@ -30,11 +30,13 @@ import traceback
 import can
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from . import protocol as proto
+from .interface import (DEVICE_FAULT_COMMAND_COUNTER, DEVICE_FAULT_COMMAND_RANGE, EVENT_QOS,
+                        STREAM_QOS, TOPIC_EXTERNAL_TORQUE, TOPIC_INTACT_JOINT_STATES,
+                        TOPIC_SIM_INJECT_FAULT, ankle_sample)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import NodeConfigurationError, run_node
@@ -42,12 +44,8 @@ from .sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParame
                         SimulatedVsem)
 from .transport import TransportError, open_bus
 
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-JOINT = 'ankle'
 # Longest stretch of simulated time caught up in one cycle; beyond it the model skips ahead.
 MAX_CATCH_UP_S = 0.05
-FAULT_COMMAND_COUNTER = 16
-FAULT_COMMAND_RANGE = 32
 # Measuring ranges of the simulated sensors (within the protocol's fixed-point fields).
 SENSOR_VELOCITY_RANGE = 30.0  # rad/s
 SENSOR_TORQUE_RANGE = 300.0   # N*m
@@ -163,10 +161,12 @@ class VsemSimNode(Node):
         self._counters = {frame_type: 0 for frame_type in proto.DEVICE_FRAMES}
         self._bus_failed = False
 
-        self.create_subscription(Float64, '/prosthesis/external_torque',
-                                 self._on_external_torque, QOS)
-        self.create_subscription(JointState, '/intact/joint_states', self._on_intact, QOS)
-        self.create_subscription(String, '/vsem_sim/inject_fault', self._on_inject_fault, 10)
+        self.create_subscription(Float64, TOPIC_EXTERNAL_TORQUE, self._on_external_torque,
+                                 STREAM_QOS.profile())
+        self.create_subscription(JointState, TOPIC_INTACT_JOINT_STATES, self._on_intact,
+                                 STREAM_QOS.profile())
+        self.create_subscription(String, TOPIC_SIM_INJECT_FAULT, self._on_inject_fault,
+                                 EVENT_QOS.profile())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._device_loop, name='vsem-sim', daemon=True)
@@ -187,17 +187,15 @@ class VsemSimNode(Node):
             with self._lock:
                 self._external_torque = msg.data
         else:
-            self.get_logger().warning(f'/prosthesis/external_torque = {msg.data} N*m ignored: '
+            self.get_logger().warning(f'{TOPIC_EXTERNAL_TORQUE} = {msg.data} N*m ignored: '
                                       f'not finite')
 
     def _on_intact(self, msg: JointState) -> None:
-        if JOINT not in msg.name:
+        ankle = ankle_sample(msg)
+        if ankle is None:
             return
-        index = msg.name.index(JOINT)
-
-        def item(array):
-            return float(array[index]) if len(array) > index else 0.0
-        intact = IntactJoint(item(msg.position), item(msg.velocity), item(msg.effort))
+        intact = IntactJoint(ankle.angle, ankle.velocity,
+                             0.0 if ankle.effort is None else ankle.effort)
         if all(math.isfinite(v) for v in (intact.angle, intact.velocity, intact.torque)):
             with self._lock:
                 self._intact = intact
@@ -281,7 +279,7 @@ class VsemSimNode(Node):
                     proto.check_counter(self._protocol, frame, self._command_counter)
             except proto.CounterError as error:
                 self.get_logger().error(f'torque frame rejected: {error}')
-                self._latched_bits |= FAULT_COMMAND_COUNTER
+                self._latched_bits |= DEVICE_FAULT_COMMAND_COUNTER
                 self._command_counter = None
                 continue
             except proto.ProtocolError as error:
@@ -309,7 +307,7 @@ class VsemSimNode(Node):
         elif isinstance(frame, proto.TorqueCommand):
             self._command_counter = frame.counter
             if abs(frame.torque) > self._model.parameters.max_motor_torque:
-                self._latched_bits |= FAULT_COMMAND_RANGE
+                self._latched_bits |= DEVICE_FAULT_COMMAND_RANGE
             else:
                 self._reference = frame.torque
 

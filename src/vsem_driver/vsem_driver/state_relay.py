@@ -25,21 +25,21 @@ import signal
 import threading
 from typing import Any, Callable
 
+from .interface import StreamQos
+
 DEFAULT_CAPACITY = 2000
 
 
 def _relay_main(connection, node_name: str, namespace: str,
-                topics: dict[str, tuple[type, str, int]]) -> None:
+                topics: dict[str, tuple[type, str, StreamQos]]) -> None:
     """Child process: publish every batch of ``(key, message)`` received until the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(node_name, namespace=namespace)
-    publishers = {key: node.create_publisher(
-                      kind, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
-                  for key, (kind, topic, depth) in topics.items()}
+    publishers = {key: node.create_publisher(kind, topic, qos.profile())
+                  for key, (kind, topic, qos) in topics.items()}
     try:
         while True:
             try:
@@ -61,7 +61,7 @@ class StateRelay:
     node_name, namespace : str
         The child's ROS node name and namespace.
     topics : dict
-        ``key -> (message type, absolute topic name, history depth)``; reliable, keep-last.
+        ``key -> (message type, absolute topic name, :class:`~vsem_driver.interface.StreamQos`)``.
     on_lost : callable
         Called once, from the relay's thread, with the reason, if the child dies while the
         driver runs.

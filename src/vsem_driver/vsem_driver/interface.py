@@ -1,0 +1,147 @@
+"""The device interface of the VSeM on ROS: what the driver, the simulator and their clients share.
+
+One place for the names of the device side's topics and services, the QoS of each stream, the
+joint of its ``sensor_msgs/JointState`` messages and their conversion, the stamp <-> ns
+conversion, the fault bits of the driver and of the device with their names, and the signing of
+torque commands (:mod:`~vsem_driver.command_auth`). The driver owns the interface;
+``emg_ankle_control`` is its client and imports it from here.
+
+ROS-free: plain values and functions on duck-typed messages (rclpy's or ``rosbags``'), so the
+offline tools import it without rclpy; :meth:`StreamQos.profile` builds the rclpy profile.
+docs/architecture.md lists what each topic carries.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+from .command_auth import (  # noqa: F401 (the one import point of command signing)
+    CommandKeyError, load_key, sign_command)
+
+# -- names ---------------------------------------------------------------------------------------
+DRIVER_NODE = 'vsem_driver_node'
+TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
+TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
+TOPIC_PROSTHESIS_JOINT_STATES = '/prosthesis/joint_states'
+# the intact side's ankle: the simulator's human coupling reads it
+TOPIC_INTACT_JOINT_STATES = '/intact/joint_states'
+TOPIC_EXTERNAL_TORQUE = '/prosthesis/external_torque'
+TOPIC_SIM_INJECT_FAULT = '/vsem_sim/inject_fault'
+TOPIC_DIAGNOSTICS = '/diagnostics'
+# private names of the driver node (``~/``: under the node's name)
+SERVICE_SET_ENABLED = '~/set_enabled'
+TOPIC_COMMAND_LATENCY = '~/command_latency'
+ANKLE_JOINT = 'ankle'
+
+
+def driver_name(private_name: str) -> str:
+    """The full name of a private (``~/``) topic or service of the driver in the root
+    namespace, e.g. ``/vsem_driver_node/set_enabled``."""
+    return private_name.replace('~', f'/{DRIVER_NODE}', 1)
+
+
+# -- QoS -----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StreamQos:
+    """The QoS of a stream, the same on both ends: reliable, keep-last ``depth``, volatile."""
+    depth: int
+
+    def profile(self):
+        """The rclpy ``QoSProfile`` (rclpy is imported here, not by the module)."""
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        return QoSProfile(depth=self.depth, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST)
+
+
+# Every sensor and command stream (EMG, activation, torque command, muscle state, prosthesis
+# state, joint states, GRF, external torque): keep-last 1000 = 1 s at 1 kHz, so a node that
+# stalls for less than a second on a loaded machine loses nothing.
+STREAM_QOS = StreamQos(1000)
+# Events and status (/diagnostics, fault injection): the ROS default depth.
+EVENT_QOS = StreamQos(10)
+
+# -- time stamps ---------------------------------------------------------------------------------
+NS_PER_S = 1_000_000_000
+
+
+def stamp_to_ns(stamp) -> int:
+    """A ``builtin_interfaces/Time`` (``sec``, ``nanosec``) in integer nanoseconds."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def ns_to_stamp(nanoseconds: int, time_type=None):
+    """A ``builtin_interfaces/Time`` of ``nanoseconds``; ``time_type`` is the message class
+    (default rclpy's ``builtin_interfaces.msg.Time``)."""
+    if time_type is None:
+        from builtin_interfaces.msg import Time as time_type
+    sec, nanosec = divmod(int(nanoseconds), NS_PER_S)
+    return time_type(sec=sec, nanosec=nanosec)
+
+
+# -- the ankle of a JointState -------------------------------------------------------------------
+@dataclass(frozen=True)
+class AnkleSample:
+    """The joint ``ankle`` of one ``JointState``: rad, rad/s, N*m (clinical, + dorsiflexion)."""
+    angle: float
+    velocity: float        # 0 when the message carries no velocity
+    effort: float | None   # None when the message carries no effort
+
+
+def ankle_sample(joint_state) -> AnkleSample | None:
+    """The joint ``ankle`` of a ``sensor_msgs/JointState``, or None when the message does not
+    name it or has no position for it."""
+    names = list(joint_state.name)
+    if ANKLE_JOINT not in names:
+        return None
+    index = names.index(ANKLE_JOINT)
+    if len(joint_state.position) <= index:
+        return None
+    velocity = joint_state.velocity[index] if len(joint_state.velocity) > index else 0.0
+    effort = joint_state.effort[index] if len(joint_state.effort) > index else None
+    return AnkleSample(float(joint_state.position[index]), float(velocity),
+                       None if effort is None else float(effort))
+
+
+def ankle_joint_state(joint_state_type, header, angle: float, velocity: float,
+                      effort: float | None, sequence: Callable[[Iterable[float]], object] = list):
+    """A ``sensor_msgs/JointState`` of the joint ``ankle`` (no effort when ``effort`` is None).
+
+    ``sequence`` makes a float64[] field of the message type (``list`` for rclpy, a numpy array
+    for ``rosbags``)."""
+    return joint_state_type(header=header, name=[ANKLE_JOINT], position=sequence([angle]),
+                            velocity=sequence([velocity]),
+                            effort=sequence([] if effort is None else [effort]))
+
+
+# -- fault bits ----------------------------------------------------------------------------------
+# ProsthesisState.driver_fault_bits: the faults the driver latches (docs/safety.md), equal to the
+# FAULT_* constants of emg_ankle_msgs/msg/ProsthesisState.msg (test/driver/test_safety.py checks)
+FAULT_WATCHDOG = 1
+FAULT_INVALID_COMMAND = 2
+FAULT_RANGE_OF_MOTION = 4
+FAULT_HEARTBEAT = 8
+FAULT_DEVICE = 16
+FAULT_CAN = 32
+FAULT_STALE_STATE = 64
+FAULT_UNAUTHORISED = 128
+FAULT_MOTOR_OFF = 256
+
+FAULT_NAMES = {FAULT_WATCHDOG: 'watchdog', FAULT_INVALID_COMMAND: 'invalid_command',
+               FAULT_RANGE_OF_MOTION: 'range_of_motion', FAULT_HEARTBEAT: 'heartbeat',
+               FAULT_DEVICE: 'device', FAULT_CAN: 'can', FAULT_STALE_STATE: 'stale_state',
+               FAULT_UNAUTHORISED: 'unauthorised', FAULT_MOTOR_OFF: 'motor_off'}
+
+
+def describe_faults(faults: int) -> str:
+    """Names of the set driver fault bits, e.g. ``'watchdog|can'`` ('' when none)."""
+    return '|'.join(name for bit, name in FAULT_NAMES.items() if faults & bit)
+
+
+# ProsthesisState.device_fault_bits: the status frame's fault bits (docs/vsem_protocol.md); the
+# protocol file may rename them (``device_fault_bits``), these are the defaults.
+DEVICE_FAULT_COMMAND_COUNTER = 16   # a torque frame with a wrong rolling counter
+DEVICE_FAULT_COMMAND_RANGE = 32     # a torque reference beyond the device's own limit
+DEVICE_FAULT_BITS: tuple[tuple[int, str], ...] = (
+    (1, 'overcurrent'), (2, 'overtemperature'), (4, 'encoder'), (8, 'loadcell'),
+    (DEVICE_FAULT_COMMAND_COUNTER, 'command_counter'),
+    (DEVICE_FAULT_COMMAND_RANGE, 'command_range'))
