@@ -13,6 +13,9 @@ from rosbags.rosbag2 import Reader
 from emg_ankle_control import bagio, resources
 from emg_ankle_control.cli import bag_play, bag_record, make_bags
 from emg_ankle_control.synthetic import generate_trial
+from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, EMG_TYPE, JOINT_STATE_TYPE,
+                                      PLANTARFLEXOR_CHANNEL, TOPIC_INTACT_JOINT_STATES,
+                                      TOPIC_RAW_EMG, WRENCH_TYPE, stamp_to_ns)
 from emg_ankle_control.trial_io import read_opensim
 from rosgraph import REAL_WALKING
 
@@ -74,7 +77,7 @@ def test_project_types_hash_like_rosidl():
 
 
 def test_every_message_type_round_trips(tmp_path):
-    types = PROJECT_TYPES + [bagio.JOINT_STATE_TYPE, bagio.WRENCH_TYPE]
+    types = PROJECT_TYPES + [JOINT_STATE_TYPE, WRENCH_TYPE]
     written = {t: [sample_message(t, k) for k in range(3)] for t in types}
     path = tmp_path / 'all_types'
     with bagio.BagWriter(path, {'emg_ankle.task': 'test'}) as writer:
@@ -118,15 +121,15 @@ def test_bag_is_jazzy_rosbag2_mcap_with_embedded_definitions():
 
 
 def test_restamp_cdr_changes_only_the_stamp():
-    message = sample_message(bagio.EMG_TYPE, 1)
-    data = bytes(bagio.typestore().serialize_cdr(message, bagio.EMG_TYPE))
+    message = sample_message(EMG_TYPE, 1)
+    data = bytes(bagio.typestore().serialize_cdr(message, EMG_TYPE))
     restamped = bagio.restamp_cdr(data, 1_234_567_890_123_456_789)
     assert bagio.cdr_stamp(restamped) == 1_234_567_890_123_456_789
-    back = bagio.typestore().deserialize_cdr(restamped, bagio.EMG_TYPE)
-    assert bagio.stamp_ns(back.header) == 1_234_567_890_123_456_789
+    back = bagio.typestore().deserialize_cdr(restamped, EMG_TYPE)
+    assert stamp_to_ns(back.header.stamp) == 1_234_567_890_123_456_789
     assert back.header.frame_id == message.header.frame_id
     np.testing.assert_array_equal(back.data, message.data)
-    assert bagio.has_header(bagio.EMG_TYPE) and not bagio.has_header('std_msgs/msg/Float64')
+    assert bagio.has_header(EMG_TYPE) and not bagio.has_header('std_msgs/msg/Float64')
 
 
 @pytest.mark.parametrize('name', SYNTHETIC)
@@ -184,24 +187,24 @@ def test_task_argument_and_a_bag_without_custom_data(tmp_path):
 
 
 # -- damaged and incompatible bags --------------------------------------------------------------
-def small_bag(path: Path, stamps_ms=(0, 10, 20, 30), sequences=None, emg_type=bagio.EMG_TYPE,
-              topics=(bagio.TOPIC_RAW_EMG, bagio.TOPIC_INTACT_JOINT_STATES)):
+def small_bag(path: Path, stamps_ms=(0, 10, 20, 30), sequences=None, emg_type=EMG_TYPE,
+              topics=(TOPIC_RAW_EMG, TOPIC_INTACT_JOINT_STATES)):
     sequences = sequences or range(len(stamps_ms))
     with bagio.BagWriter(path) as writer:
-        if bagio.TOPIC_RAW_EMG in topics:
-            writer.add_topic(bagio.TOPIC_RAW_EMG, emg_type)
-        if bagio.TOPIC_INTACT_JOINT_STATES in topics:
-            writer.add_topic(bagio.TOPIC_INTACT_JOINT_STATES, bagio.JOINT_STATE_TYPE)
+        if TOPIC_RAW_EMG in topics:
+            writer.add_topic(TOPIC_RAW_EMG, emg_type)
+        if TOPIC_INTACT_JOINT_STATES in topics:
+            writer.add_topic(TOPIC_INTACT_JOINT_STATES, JOINT_STATE_TYPE)
         for i, (ms, sequence) in enumerate(zip(stamps_ms, sequences)):
             stamp = bagio.DEFAULT_START_NS + ms * 1_000_000  # header stamp
             log_time = bagio.DEFAULT_START_NS + i * 10_000_000
-            if bagio.TOPIC_RAW_EMG in topics:
+            if TOPIC_RAW_EMG in topics:
                 message = (bagio.emg_message(stamp, sequence, 1000.0, (
-                    bagio.DORSIFLEXOR_CHANNEL, bagio.PLANTARFLEXOR_CHANNEL), np.zeros((2, 10)),
-                    False) if emg_type == bagio.EMG_TYPE else sample_message(emg_type, 0))
-                writer.write(bagio.TOPIC_RAW_EMG, log_time, message)
-            if bagio.TOPIC_INTACT_JOINT_STATES in topics:
-                writer.write(bagio.TOPIC_INTACT_JOINT_STATES, log_time,
+                    DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL), np.zeros((2, 10)),
+                    False) if emg_type == EMG_TYPE else sample_message(emg_type, 0))
+                writer.write(TOPIC_RAW_EMG, log_time, message)
+            if TOPIC_INTACT_JOINT_STATES in topics:
+                writer.write(TOPIC_INTACT_JOINT_STATES, log_time,
                              bagio.joint_state_message(stamp, 0.1, 0.0, -5.0))
     return path
 
@@ -252,7 +255,7 @@ def test_damaged_bags_are_refused(tmp_path, damage, message):
 @pytest.mark.parametrize('build, message', [
     (lambda p: small_bag(p, emg_type='std_msgs/msg/Float64'),
      '/emg/raw has type std_msgs/msg/Float64, expected emg_ankle_msgs/msg/EmgSamples'),
-    (lambda p: small_bag(p, topics=(bagio.TOPIC_RAW_EMG,)), 'required topic /intact/joint_states'),
+    (lambda p: small_bag(p, topics=(TOPIC_RAW_EMG,)), 'required topic /intact/joint_states'),
     (lambda p: small_bag(p, stamps_ms=()), 'topic /emg/raw has no messages'),
     (lambda p: small_bag(p, stamps_ms=(0, 10, 5, 30)), '/emg/raw header stamps are not '
                                                        'increasing'),

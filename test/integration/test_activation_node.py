@@ -18,8 +18,7 @@ from std_msgs.msg import Header
 from emg_ankle_control import synthetic
 from emg_ankle_control.model import ActivationDynamics, parameters
 from emg_ankle_control.model.emg import mvc_from_recording
-from emg_ankle_control.nodes.common import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
-                                            STREAM_QOS)
+from emg_ankle_control.topics import DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS
 from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
 from emg_ankle_msgs.srv import CalibrateMvc
 from rosgraph import CONFIG, PROBE_QOS
@@ -42,7 +41,7 @@ class Probe:
     def __init__(self, graph):
         self.graph = graph
         self.node = graph.node()
-        self.publisher = self.node.create_publisher(EmgSamples, '/emg/raw', STREAM_QOS)
+        self.publisher = self.node.create_publisher(EmgSamples, '/emg/raw', STREAM_QOS.profile())
         self.activations: list[MuscleActivation] = []
         self.diagnostics: list[DiagnosticArray] = []
         self.node.create_subscription(MuscleActivation, '/emg/activation',

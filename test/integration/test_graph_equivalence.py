@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from emg_ankle_control.model import msk, parameters
-from emg_ankle_control.nodes.common import stamp_to_nanoseconds
+from emg_ankle_control.topics import stamp_to_ns
 from emg_ankle_control.trial_io import load_trial
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
 from rosgraph import CONFIG, PROBE_QOS, REAL_WALKING
@@ -87,9 +87,9 @@ def _check_against_batch(received, trial, envelope, rate_factor=1.0):
     assert [m.sequence for m in raw] == list(range(n))
     assert [m.sequence for m in torque] == list(range(n))
     # stamps: acquisition time of the sample, 1 / sample_rate apart
-    stamps = np.array([stamp_to_nanoseconds(m.header.stamp) for m in raw])
+    stamps = np.array([stamp_to_ns(m.header.stamp) for m in raw])
     np.testing.assert_allclose(np.diff(stamps), 1e9 / (trial.sample_rate * rate_factor), atol=1)
-    np.testing.assert_array_equal([stamp_to_nanoseconds(m.header.stamp) for m in torque], stamps)
+    np.testing.assert_array_equal([stamp_to_ns(m.header.stamp) for m in torque], stamps)
     np.testing.assert_array_equal([m.data[0] for m in raw], trial.emg_ta)
     np.testing.assert_allclose([m.activation_dorsiflexor[0] for m in activation],
                                batch.activation_dorsiflexor, rtol=0, atol=1e-12)

@@ -15,7 +15,7 @@ import numpy as np
 import psutil
 import pytest
 
-from emg_ankle_control.nodes.common import stamp_to_nanoseconds
+from emg_ankle_control.topics import stamp_to_ns
 from emg_ankle_msgs.msg import EmgSamples
 from rosgraph import CONFIG, PROBE_QOS
 
@@ -106,7 +106,7 @@ def test_lsl_stream_to_emg_raw(ros_graph):
     np.testing.assert_array_equal(data[1, :total], _value(0, k))  # GAS = LSL channel 0
     # stamp = acquisition time of the packet's first sample (in ROS time), within what the two
     # clocks' readings on a loaded machine can differ by; increasing, 10 ms apart on average
-    stamps = np.array([stamp_to_nanoseconds(m.header.stamp) for m in received])[:total // 10]
+    stamps = np.array([stamp_to_ns(m.header.stamp) for m in received])[:total // 10]
     assert np.all(np.abs(stamps - acquired_ros_ns[::10]) < 0.1e9), stamps - acquired_ros_ns[::10]
     assert np.all(np.diff(stamps) > 0)
     assert (stamps[-1] - stamps[0]) / (len(stamps) - 1) == pytest.approx(10e6, rel=0.01)

@@ -31,15 +31,13 @@ from rosbags.typesys.store import Typestore
 
 from emg_ankle_control.mcap_storage import DurableWriter
 from emg_ankle_control.resources import MESSAGES_PACKAGE, messages_dir
-from emg_ankle_control.topics import (ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
-                                      TOPIC_INTACT_GRF, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG)
+from emg_ankle_control.topics import (
+    EMG_CHANNELS, EMG_TYPE, JOINT_STATE_TYPE, NS_PER_S, STREAM_QOS, TOPIC_INTACT_GRF,
+    TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, TOPIC_TYPES, WRENCH_TYPE, AnkleSeriesError,
+    EmgPacketError, MissingChannelError, ankle_joint_state, ankle_series, channel_rows, emg_samples,
+    ns_to_stamp, stamp_to_ns)
+from emg_ankle_control.topics import emg_message as _emg_message
 from emg_ankle_control.trial import Trial
-
-EMG_TYPE = 'emg_ankle_msgs/msg/EmgSamples'
-JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
-TRIAL_TOPIC_TYPES = {TOPIC_RAW_EMG: EMG_TYPE, TOPIC_INTACT_JOINT_STATES: JOINT_STATE_TYPE,
-                     TOPIC_INTACT_GRF: WRENCH_TYPE}
 
 # custom_data keys of metadata.yaml (all values are strings)
 KEY_TASK = 'emg_ankle.task'
@@ -49,13 +47,13 @@ KEY_PROVENANCE = 'emg_ankle.provenance'
 ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
 # Default start of the bags made by make_bags (2023-11-14T22:13:20Z): a fixed epoch keeps them
 # byte-for-byte reproducible.
-DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
-NS = 1_000_000_000
+DEFAULT_START_NS = 1_700_000_000 * NS_PER_S
 
-# What make_bags offers for every topic: reliable, keep-last 100, volatile (docs/architecture.md).
+# What make_bags offers for every topic: the graph's stream QoS (topics.STREAM_QOS).
 _INFINITE = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
-STREAM_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE,
-                 _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+OFFERED_QOS = Qos(QosHistory.KEEP_LAST, STREAM_QOS.depth, QosReliability.RELIABLE,
+                  QosDurability.VOLATILE, _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC,
+                  _INFINITE, False)
 
 
 class BagError(ValueError):
@@ -92,7 +90,7 @@ def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
     sec, uint32 nanosec) is bytes 4-12, little- or big-endian as the encapsulation says.
     """
     endian = '<' if data[1] == 1 else '>'
-    sec, nanosec = divmod(int(stamp_ns), NS)
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
     return data[:4] + struct.pack(f'{endian}iI', sec, nanosec) + data[12:]
 
 
@@ -100,39 +98,30 @@ def cdr_stamp(data: bytes) -> int:
     """``header.stamp`` (ns) of the CDR bytes of a message with a leading ``std_msgs/Header``."""
     endian = '<' if data[1] == 1 else '>'
     sec, nanosec = struct.unpack(f'{endian}iI', data[4:12])
-    return sec * NS + nanosec
-
-
-def stamp_ns(header) -> int:
-    """A (rosbags) ``std_msgs/Header``'s stamp in integer nanoseconds."""
-    return header.stamp.sec * NS + header.stamp.nanosec
+    return sec * NS_PER_S + nanosec
 
 
 def header(stamp: int, frame_id: str = ''):
     """A (rosbags) ``std_msgs/Header`` at ``stamp`` ns."""
     types = typestore().types
-    sec, nanosec = divmod(int(stamp), NS)
     return types['std_msgs/msg/Header'](
-        stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec), frame_id=frame_id)
+        stamp=ns_to_stamp(stamp, types['builtin_interfaces/msg/Time']), frame_id=frame_id)
 
 
 # -- messages of a trial ---------------------------------------------------------------------------
 def emg_message(stamp: int, sequence: int, sample_rate: float, channel_names: Iterable[str],
                 samples: np.ndarray, is_envelope: bool, frame_id: str = 'bag'):
     """``EmgSamples`` of one packet: ``samples`` (channels, k), stamp of the first sample (ns)."""
-    samples = np.asarray(samples, dtype=np.float64)
-    return typestore().types[EMG_TYPE](
-        header=header(stamp, frame_id), sequence=sequence, sample_rate=float(sample_rate),
-        channel_names=list(channel_names), samples_per_channel=samples.shape[1],
-        is_envelope=bool(is_envelope), data=np.ascontiguousarray(samples).reshape(-1))
+    return _emg_message(typestore().types[EMG_TYPE], header(stamp, frame_id), sequence,
+                        sample_rate, channel_names, samples, is_envelope,
+                        sequence_of=lambda flat: flat)
 
 
 def joint_state_message(stamp: int, position: float, velocity: float, effort: float | None):
     """``sensor_msgs/JointState`` of the joint ``ankle`` (rad, rad/s, N m; + dorsiflexion)."""
-    return typestore().types[JOINT_STATE_TYPE](
-        header=header(stamp), name=[ANKLE_JOINT], position=np.array([position]),
-        velocity=np.array([velocity]),
-        effort=np.array([] if effort is None else [effort], dtype=np.float64))
+    return ankle_joint_state(typestore().types[JOINT_STATE_TYPE], header(stamp), position,
+                             velocity, effort,
+                             sequence=lambda values: np.array(values, dtype=np.float64))
 
 
 def wrench_message(stamp: int, vertical_force: float):
@@ -166,7 +155,7 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, custom_data: dict[str, str] | None = None,
-                 offered_qos: Qos | None = STREAM_QOS, discard_on_error: bool = True):
+                 offered_qos: Qos | None = OFFERED_QOS, discard_on_error: bool = True):
         self.path = Path(path)
         self.discard_on_error = discard_on_error
         if self.path.exists():
@@ -272,9 +261,9 @@ def write_trial_bag(path: str | Path, trial: Trial, *, ankle_velocity: np.ndarra
         raise BagError(f'samples_per_packet = {samples_per_packet} is outside [1, inf)')
     velocity = (np.gradient(trial.ankle_angle, trial.time) if ankle_velocity is None
                 else np.asarray(ankle_velocity))
-    stamps = start_ns + np.round((trial.time - trial.time[0]) * NS).astype(np.int64)
+    stamps = start_ns + np.round((trial.time - trial.time[0]) * NS_PER_S).astype(np.int64)
     emg = np.vstack([trial.emg_ta, trial.emg_gas])
-    channels = (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL)
+    channels = EMG_CHANNELS
 
     def emg_stream():
         for sequence, first in enumerate(range(0, len(stamps), samples_per_packet)):
@@ -419,13 +408,13 @@ def iter_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
 def _check_topic(path: Path, info: BagInfo, topic: str, required: bool) -> bool:
     if topic not in info.topics:
         if required:
-            raise BagError(f'{path}: required topic {topic} ({TRIAL_TOPIC_TYPES[topic]}) is '
+            raise BagError(f'{path}: required topic {topic} ({TOPIC_TYPES[topic]}) is '
                            f'missing; topics: {", ".join(sorted(info.topics)) or "none"}')
         return False
     msgtype, count = info.topics[topic]
-    if msgtype != TRIAL_TOPIC_TYPES[topic]:
+    if msgtype != TOPIC_TYPES[topic]:
         raise BagError(f'{path}: topic {topic} has type {msgtype}, expected '
-                       f'{TRIAL_TOPIC_TYPES[topic]}')
+                       f'{TOPIC_TYPES[topic]}')
     if count == 0 and required:
         raise BagError(f'{path}: topic {topic} has no messages')
     return count > 0
@@ -436,7 +425,7 @@ def _increasing(path: Path, topic: str, stamps: np.ndarray) -> None:
     if bad.size:
         i = int(bad[0])
         raise BagError(f'{path}: {topic} header stamps are not increasing: message {i + 1} at '
-                       f'{stamps[i + 1] / NS:.9f} s follows {stamps[i] / NS:.9f} s')
+                       f'{stamps[i + 1] / NS_PER_S:.9f} s follows {stamps[i] / NS_PER_S:.9f} s')
 
 
 def _read_emg(path: Path, messages: list) -> tuple[np.ndarray, np.ndarray, float, bool, int]:
@@ -444,28 +433,26 @@ def _read_emg(path: Path, messages: list) -> tuple[np.ndarray, np.ndarray, float
     first = messages[0]
     rate, is_envelope = first.sample_rate, first.is_envelope
     names = list(first.channel_names)
-    for channel in (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL):
-        if channel not in names:
-            raise BagError(f'{path}: {TOPIC_RAW_EMG} channel {channel!r} is missing; channels: '
-                           f'{", ".join(names)}')
-    rows = [names.index(DORSIFLEXOR_CHANNEL), names.index(PLANTARFLEXOR_CHANNEL)]
+    try:
+        rows = channel_rows(names)
+    except MissingChannelError as error:
+        raise BagError(f'{path}: {TOPIC_RAW_EMG} {error}') from None
     blocks, stamps = [], []
     for i, message in enumerate(messages):
-        k = message.samples_per_channel
         if (message.sample_rate != rate or message.is_envelope != is_envelope
                 or list(message.channel_names) != names):
             raise BagError(f'{path}: {TOPIC_RAW_EMG} message {i} changes sample_rate, '
                            f'is_envelope or channel_names ({message.sample_rate:g} Hz, '
                            f'{message.is_envelope})')
-        if k < 1 or len(message.data) != k * len(names):
-            raise BagError(f'{path}: {TOPIC_RAW_EMG} message {i} has {len(message.data)} samples, '
-                           f'expected samples_per_channel * channels = {k} * {len(names)}')
+        try:
+            blocks.append(emg_samples(message)[rows])
+        except EmgPacketError as error:
+            raise BagError(f'{path}: {TOPIC_RAW_EMG} message {i} has {error}') from None
         if i and message.sequence != messages[i - 1].sequence + 1:
             raise BagError(f'{path}: {TOPIC_RAW_EMG} sequence jumps from '
                            f'{messages[i - 1].sequence} to {message.sequence} at message {i}: '
                            'packets were lost')
-        blocks.append(np.asarray(message.data).reshape(len(names), k)[rows])
-        stamps.append(stamp_ns(message.header))
+        stamps.append(stamp_to_ns(message.header.stamp))
     if not 0 < rate < 1e6:
         raise BagError(f'{path}: {TOPIC_RAW_EMG} sample_rate = {rate:g} Hz is outside (0, 1e6) Hz')
     stamps = np.asarray(stamps, dtype=np.int64)
@@ -520,29 +507,19 @@ def read_trial(path: str | Path, task: str | None = None) -> Trial:
     emg, _, rate, is_envelope, start = _read_emg(path, by_topic[TOPIC_RAW_EMG])
     emg_time = np.arange(emg.shape[1]) / rate  # s after `start`
 
-    joints = by_topic[TOPIC_INTACT_JOINT_STATES]
-    names = list(joints[0].name)
-    if ANKLE_JOINT not in names:
-        raise BagError(f'{path}: joint {ANKLE_JOINT!r} is not in {TOPIC_INTACT_JOINT_STATES} '
-                       f'names {names}')
-    column = names.index(ANKLE_JOINT)
-    joint_stamps = np.array([stamp_ns(m.header) for m in joints], dtype=np.int64)
-    _increasing(path, TOPIC_INTACT_JOINT_STATES, joint_stamps)
     try:
-        angle = np.array([m.position[column] for m in joints], dtype=float)
-        torque = (np.array([m.effort[column] for m in joints], dtype=float)
-                  if all(len(m.effort) > column for m in joints) else None)
-    except IndexError:
-        raise BagError(f'{path}: a {TOPIC_INTACT_JOINT_STATES} message has no position for '
-                       f'{ANKLE_JOINT!r}') from None
-    joint_time = (joint_stamps - start) / NS
+        joint_stamps, angle, _, torque = ankle_series(by_topic[TOPIC_INTACT_JOINT_STATES])
+    except AnkleSeriesError as error:
+        raise BagError(f'{path}: {TOPIC_INTACT_JOINT_STATES} {error}') from None
+    _increasing(path, TOPIC_INTACT_JOINT_STATES, joint_stamps)
+    joint_time = (joint_stamps - start) / NS_PER_S
 
     spans = [(emg_time[0], emg_time[-1]), (joint_time[0], joint_time[-1])]
     grf = by_topic[TOPIC_INTACT_GRF] if with_grf else []
     if grf:
-        grf_stamps = np.array([stamp_ns(m.header) for m in grf], dtype=np.int64)
+        grf_stamps = np.array([stamp_to_ns(m.header.stamp) for m in grf], dtype=np.int64)
         _increasing(path, TOPIC_INTACT_GRF, grf_stamps)
-        grf_time = (grf_stamps - start) / NS
+        grf_time = (grf_stamps - start) / NS_PER_S
         grf_force = np.array([m.wrench.force.z for m in grf], dtype=float)
         spans.append((grf_time[0], grf_time[-1]))
     begin, end = max(s[0] for s in spans), min(s[1] for s in spans)

@@ -41,7 +41,8 @@ import psutil
 import yaml
 
 from .. import dds, resources
-from ..nodes.common import STREAM_QOS, stamp_to_nanoseconds
+from ..topics import STREAM_QOS, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, stamp_to_ns
+from vsem_driver.interface import TOPIC_COMMAND_LATENCY, driver_name
 from .figures import Figure
 
 #: The graph's control processes (the CPU target counts these) and the simulated hardware.
@@ -87,7 +88,7 @@ class Topics:
     latency: str
 
 
-GRAPH_TOPICS = Topics('/emg/raw', '/ankle/torque_command', '/vsem_driver_node/command_latency')
+GRAPH_TOPICS = Topics(TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, driver_name(TOPIC_COMMAND_LATENCY))
 BARE_TOPICS = Topics('/bench/hop0', '/bench/hop2', '/bench/command_latency')
 
 
@@ -123,7 +124,7 @@ class Probe:
 
         def stamped(rows):
             def callback(msg):
-                rows.append((msg.sequence, stamp_to_nanoseconds(msg.header.stamp),
+                rows.append((msg.sequence, stamp_to_ns(msg.header.stamp),
                              self.clock.now().nanoseconds))
             return callback
 
@@ -136,10 +137,10 @@ class Probe:
         def latency(msg):
             self.recording.latency.append((msg.data, self.clock.now().nanoseconds))
 
-        self.node.create_subscription(EmgSamples, topics.raw, raw, STREAM_QOS)
+        self.node.create_subscription(EmgSamples, topics.raw, raw, STREAM_QOS.profile())
         self.node.create_subscription(AnkleTorque, topics.command,
-                                      stamped(self.recording.command), STREAM_QOS)
-        self.node.create_subscription(Float64, topics.latency, latency, STREAM_QOS)
+                                      stamped(self.recording.command), STREAM_QOS.profile())
+        self.node.create_subscription(Float64, topics.latency, latency, STREAM_QOS.profile())
 
     def nodes_on_domain(self) -> list[str]:
         return [name for name, _ in self.node.get_node_names_and_namespaces()

@@ -5,7 +5,7 @@
 
 Four processes, like the graph's acquisition -> activation -> MSK -> driver, pass the graph's own
 message types and sizes, with its executor (``vsem_driver.runtime.run_node``, i.e.
-``make_executor``) and QoS (``nodes.common.STREAM_QOS``), and do nothing else:
+``make_executor``) and QoS (``topics.STREAM_QOS``), and do nothing else:
 
 - ``source``: the acquisition clock. Sample k has the time ``t0 + k / rate``, on the timer's
   nominal schedule; a timer at the packet period publishes every packet whose last sample's time
@@ -31,13 +31,12 @@ import threading
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from emg_ankle_control.nodes.common import (STREAM_QOS, nanoseconds_to_stamp,
-                                            stamp_to_nanoseconds)
+from emg_ankle_control.topics import EMG_CHANNELS, STREAM_QOS, ns_to_stamp, stamp_to_ns
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
 from vsem_driver.runtime import run_node
 
 STAGES = ('source', 'activation', 'msk', 'sink')
-CHANNELS = ['tibialis_anterior', 'gastrocnemius_medialis']
+CHANNELS = list(EMG_CHANNELS)
 LATENCY_TOPIC = 'command_latency'
 
 
@@ -55,8 +54,9 @@ class RelayNode(Node):
         self.rate = rate
         self.n = samples_per_packet
         index = STAGES.index(stage)
+        qos = STREAM_QOS.profile()
         if stage == 'source':
-            self.publisher = self.create_publisher(EmgSamples, hop_topic(prefix, 0), STREAM_QOS)
+            self.publisher = self.create_publisher(EmgSamples, hop_topic(prefix, 0), qos)
             self.data = [0.0] * (len(CHANNELS) * self.n)
             self.sequence = 0
             self.t0 = None
@@ -67,12 +67,12 @@ class RelayNode(Node):
                      'sink': self.on_command}
         if stage == 'sink':
             self.publisher = self.create_publisher(Float64, f'{prefix}/{LATENCY_TOPIC}',
-                                                   STREAM_QOS)
+                                                   qos)
         else:
             output = MuscleActivation if stage == 'activation' else AnkleTorque
-            self.publisher = self.create_publisher(output, hop_topic(prefix, index), STREAM_QOS)
+            self.publisher = self.create_publisher(output, hop_topic(prefix, index), qos)
         self.create_subscription(inputs[stage], hop_topic(prefix, index - 1), callbacks[stage],
-                                 STREAM_QOS)
+                                 qos)
 
     def on_tick(self) -> None:
         now = self.get_clock().now().nanoseconds
@@ -88,7 +88,7 @@ class RelayNode(Node):
             msg = EmgSamples(sequence=self.sequence, sample_rate=self.rate,
                              channel_names=CHANNELS, samples_per_channel=self.n,
                              is_envelope=False, data=self.data)
-            msg.header.stamp = nanoseconds_to_stamp(self.t0 + round(last * 1e9 / self.rate))
+            msg.header.stamp = ns_to_stamp(self.t0 + round(last * 1e9 / self.rate))
             self.publisher.publish(msg)
             self.sequence += 1
 
@@ -107,7 +107,7 @@ class RelayNode(Node):
 
     def on_command(self, msg: AnkleTorque) -> None:
         now = self.get_clock().now().nanoseconds
-        self.publisher.publish(Float64(data=(now - stamp_to_nanoseconds(msg.header.stamp)) * 1e-9))
+        self.publisher.publish(Float64(data=(now - stamp_to_ns(msg.header.stamp)) * 1e-9))
 
 
 def _stop_after(seconds: float) -> None:

@@ -37,11 +37,11 @@ def _subscriber(lifetime: float) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from emg_ankle_control.nodes.common import STREAM_QOS
+    from emg_ankle_control.topics import STREAM_QOS
     from emg_ankle_msgs.msg import ProsthesisState
     rclpy.init()
     node = rclpy.create_node('bench_transport_subscriber')
-    node.create_subscription(ProsthesisState, TOPIC, lambda msg: None, STREAM_QOS)
+    node.create_subscription(ProsthesisState, TOPIC, lambda msg: None, STREAM_QOS.profile())
     deadline = time.monotonic() + lifetime
     try:
         while rclpy.ok() and time.monotonic() < deadline:
@@ -57,11 +57,11 @@ def _publisher(seconds: float) -> dict:
     """One run: publish for ``seconds`` while subscribers churn; the publish() durations."""
     import rclpy
 
-    from emg_ankle_control.nodes.common import STREAM_QOS
+    from emg_ankle_control.topics import STREAM_QOS
     from emg_ankle_msgs.msg import ProsthesisState
     rclpy.init()
     node = rclpy.create_node('bench_transport_publisher')
-    publisher = node.create_publisher(ProsthesisState, TOPIC, STREAM_QOS)
+    publisher = node.create_publisher(ProsthesisState, TOPIC, STREAM_QOS.profile())
     message = ProsthesisState()
     subscribers: list[subprocess.Popen] = []
     durations = []

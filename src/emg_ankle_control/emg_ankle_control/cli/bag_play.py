@@ -31,7 +31,8 @@ from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 
 from emg_ankle_control import bagio
-from emg_ankle_control.cli.bag_runtime import PLAY_QOS, message_class, stop_event
+from emg_ankle_control.cli.bag_runtime import message_class, stop_event
+from emg_ankle_control.topics import NS_PER_S, STREAM_QOS, ns_to_stamp
 
 CLOCK_PERIOD_NS = 10_000_000   # /clock at most every 10 ms of bag time
 PROGRESS_PERIOD_S = 1.0
@@ -68,13 +69,13 @@ def load_messages(path: Path, topics: list[str] | None, start_offset: float,
     messages = list(bagio.iter_messages(path, topics or None))
     if not messages:
         raise bagio.BagError(f'{path}: no messages to play')
-    first = messages[0].timestamp + int(round(start_offset * bagio.NS))
-    last = None if duration is None else first + int(round(duration * bagio.NS))
+    first = messages[0].timestamp + int(round(start_offset * NS_PER_S))
+    last = None if duration is None else first + int(round(duration * NS_PER_S))
     messages = [m for m in messages
                 if m.timestamp >= first and (last is None or m.timestamp < last)]
     if not messages:
         raise bagio.BagError(f'{path}: --start-offset {start_offset:g} s is past the end of the '
-                             f'bag ({info.duration_ns / bagio.NS:.3f} s)')
+                             f'bag ({info.duration_ns / NS_PER_S:.3f} s)')
     return messages
 
 
@@ -93,7 +94,8 @@ def play(messages: list[bagio.BagMessage], options: Playback, stop) -> int:
     node = rclpy.create_node('bag_play')
     try:
         types = {m.topic: m.msgtype for m in messages}
-        publishers = {topic: node.create_publisher(message_class(msgtype), topic, PLAY_QOS)
+        publishers = {topic: node.create_publisher(message_class(msgtype), topic,
+                                                   STREAM_QOS.profile())
                       for topic, msgtype in sorted(types.items())}
         restampable = {topic for topic, msgtype in types.items() if bagio.has_header(msgtype)}
         clock = None
@@ -136,13 +138,13 @@ def _wait_for_subscribers(publishers: dict, wanted: dict[str, int], timeout: flo
 def _play_once(messages, publishers, restampable, clock, options: Playback, stop,
                already: int) -> int:
     bag_start = messages[0].timestamp
-    duration = (messages[-1].timestamp - bag_start) / bagio.NS
+    duration = (messages[-1].timestamp - bag_start) / NS_PER_S
     wall_start = time.monotonic()
     next_progress = wall_start + PROGRESS_PERIOD_S
     last_clock = None
     count = 0
     for message in messages:
-        bag_elapsed = (message.timestamp - bag_start) / bagio.NS
+        bag_elapsed = (message.timestamp - bag_start) / NS_PER_S
         if not _sleep_until(wall_start + bag_elapsed / options.rate, stop):
             break
         data = message.data
@@ -164,10 +166,8 @@ def _play_once(messages, publishers, restampable, clock, options: Playback, stop
 
 
 def _clock_message(stamp: int):
-    from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
-    sec, nanosec = divmod(stamp, bagio.NS)
-    return Clock(clock=Time(sec=sec, nanosec=nanosec))
+    return Clock(clock=ns_to_stamp(stamp))
 
 
 def build_parser() -> argparse.ArgumentParser:

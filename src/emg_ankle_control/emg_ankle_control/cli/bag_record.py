@@ -26,7 +26,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from emg_ankle_control import bagio
-from emg_ankle_control.cli.bag_runtime import RECORD_QOS, message_class, rosbags_qos, stop_event
+from emg_ankle_control.cli.bag_runtime import message_class, rosbags_qos, stop_event
+from emg_ankle_control.topics import STREAM_QOS
 from vsem_driver.runtime import make_executor
 
 DISCOVERY_PERIOD_S = 0.2
@@ -90,8 +91,8 @@ class Recorder:
                 except bagio.BagWriteError as error:
                     self.failure = error
 
-        self.subscriptions[topic] = self.node.create_subscription(cls, topic, write, RECORD_QOS,
-                                                                  raw=True)
+        self.subscriptions[topic] = self.node.create_subscription(
+            cls, topic, write, STREAM_QOS.profile(), raw=True)
         print(f'bag_record: recording {topic} ({msgtype})', flush=True)
 
 

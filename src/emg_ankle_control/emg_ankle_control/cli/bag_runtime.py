@@ -1,4 +1,4 @@
-"""What ``bag_play`` and ``bag_record`` share: ROS message classes, QoS, signal handling.
+"""What ``bag_play`` and ``bag_record`` share: ROS message classes, signal handling, QoS in bags.
 
 Both tools run their own loop (a player is not a spinning node; a recorder stops at
 ``--duration``), so they take SIGINT / SIGTERM themselves: rclpy is initialised without its
@@ -10,17 +10,11 @@ import importlib
 import signal
 import threading
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
 from emg_ankle_control.bagio import BagError
-from emg_ankle_control.nodes.common import STREAM_QOS
-
-# Player: the graph's sensor/command QoS (docs/architecture.md). Recorder: deeper, nothing lost.
-PLAY_QOS = STREAM_QOS
-RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
 
 
 def message_class(msgtype: str):

@@ -39,7 +39,9 @@ from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG
+from emg_ankle_control.topics import (NS_PER_S, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG,
+                                      TOPIC_TYPES)
+from vsem_driver.interface import SERVICE_SET_ENABLED, driver_name
 
 #: Defaults, in resources.config_dir() and resources.bags_dir().
 DEFAULT_PARAMS = 'fitted_subject06.yaml'
@@ -65,18 +67,8 @@ def human_coupling() -> dict:
 #: the range-of-motion limit; 0.3 keeps the largest command near 15 N*m (docs/closed_loop.md).
 OPEN_LOOP_TORQUE_SCALE = 0.3
 #: Every topic of the graph, recorded (types given: subscribed before the first message).
-RECORDED_TOPICS = {
-    '/emg/raw': 'emg_ankle_msgs/msg/EmgSamples',
-    '/emg/activation': 'emg_ankle_msgs/msg/MuscleActivation',
-    '/ankle/torque_command': 'emg_ankle_msgs/msg/AnkleTorque',
-    '/msk/state': 'emg_ankle_msgs/msg/MskState',
-    '/prosthesis/state': 'emg_ankle_msgs/msg/ProsthesisState',
-    '/prosthesis/joint_states': 'sensor_msgs/msg/JointState',
-    '/intact/joint_states': 'sensor_msgs/msg/JointState',
-    '/intact/grf': 'geometry_msgs/msg/WrenchStamped',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-ENABLE_SERVICE = '/vsem_driver_node/set_enabled'
+RECORDED_TOPICS = TOPIC_TYPES
+ENABLE_SERVICE = driver_name(SERVICE_SET_ENABLED)
 ENABLE_TIMEOUT_S = 20.0
 GRAPH_START_TIMEOUT_S = 90.0
 RECORDER_READY_TIMEOUT_S = 30.0
@@ -303,7 +295,7 @@ def run_trial(bag: Path, task: str, label: str, params_yaml: Path, args, env: di
         print(f'closed_loop: {label}: graph and recorder up after '
               f'{time.monotonic() - started:.1f} s; prosthesis: {enable_prosthesis()}', flush=True)
         played = played_counts(bag, args.duration)
-        length = (args.duration or bagio.bag_info(bag).duration_ns / bagio.NS) / args.rate
+        length = (args.duration or bagio.bag_info(bag).duration_ns / NS_PER_S) / args.rate
         print(f'closed_loop: {label}: playing {bag} ({length:.1f} s)', flush=True)
         player_argv = [_tool('bag_play'), str(bag), '--rate', repr(args.rate),
                        '--wait-for-subscribers', '30', '--subscribers',

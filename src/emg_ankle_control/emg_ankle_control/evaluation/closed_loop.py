@@ -33,8 +33,11 @@ from matplotlib.figure import Figure
 
 from emg_ankle_control import bagio
 from emg_ankle_control.model.conventions import degrees_from_radians
-from emg_ankle_control.topics import TOPIC_ACTIVATION, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND
-from vsem_driver.safety import describe_faults
+from emg_ankle_control.topics import (NS_PER_S, TOPIC_ACTIVATION, TOPIC_INTACT_GRF,
+                                      TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
+                                      TOPIC_TORQUE_COMMAND, TOPIC_TYPES, AnkleSeriesError,
+                                      ankle_series, sample_time_ns, stamp_to_ns)
+from vsem_driver.interface import describe_faults
 
 from .errors import EvaluationError
 from .figures import draw_average, draw_repetition_comparison
@@ -46,14 +49,9 @@ from .segmentation import RepetitionAverage, repetition_average, segment_repetit
 #: rows to describe the running loop (above it they compare a stopped device: a fault, not the
 #: model, sets the numbers)
 MAX_SAFE_STATE_FRACTION = 0.05
-ACTIVATION_TYPE = 'emg_ankle_msgs/msg/MuscleActivation'
-TORQUE_COMMAND_TYPE = 'emg_ankle_msgs/msg/AnkleTorque'
-PROSTHESIS_STATE_TYPE = 'emg_ankle_msgs/msg/ProsthesisState'
 #: Topics the analysis needs, with their types (``/intact/grf`` is optional).
-REQUIRED_TOPICS = {TOPIC_ACTIVATION: ACTIVATION_TYPE, TOPIC_TORQUE_COMMAND: TORQUE_COMMAND_TYPE,
-                   TOPIC_PROSTHESIS_STATE: PROSTHESIS_STATE_TYPE,
-                   bagio.TOPIC_INTACT_JOINT_STATES: bagio.JOINT_STATE_TYPE}
-NS = bagio.NS
+REQUIRED_TOPICS = {topic: TOPIC_TYPES[topic] for topic in (
+    TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE, TOPIC_INTACT_JOINT_STATES)}
 
 
 class Comparison(NamedTuple):
@@ -178,7 +176,7 @@ class ClosedLoopEvaluation:
 
 # -- reading ---------------------------------------------------------------------------------------
 def _stamp(message) -> int:
-    return bagio.stamp_ns(message.header)
+    return stamp_to_ns(message.header.stamp)
 
 
 def _read_topics(path: Path) -> tuple[dict[str, list], dict[str, int]]:
@@ -190,7 +188,7 @@ def _read_topics(path: Path) -> tuple[dict[str, list], dict[str, int]]:
         if info.topics[topic][0] != msgtype:
             raise bagio.BagError(f'{path}: topic {topic} has type {info.topics[topic][0]}, '
                                  f'expected {msgtype}')
-    wanted = [*REQUIRED_TOPICS, bagio.TOPIC_INTACT_GRF]
+    wanted = [*REQUIRED_TOPICS, TOPIC_INTACT_GRF]
     messages: dict[str, list] = {topic: [] for topic in wanted}
     for message in bagio.iter_messages(path, wanted):
         messages[message.topic].append(message.deserialize())
@@ -220,26 +218,22 @@ def series_from_messages(path: Path, messages: dict[str, list]) -> ClosedLoopSer
     activation_stamps, activation_ta, activation_gas = [], [], []
     for m in messages[TOPIC_ACTIVATION]:
         n = m.samples_per_channel
-        activation_stamps.append(_stamp(m) + np.round(np.arange(n) * NS / m.sample_rate))
+        activation_stamps.append([sample_time_ns(m, k) for k in range(n)])
         activation_ta.append(np.asarray(m.activation_dorsiflexor, dtype=float))
         activation_gas.append(np.asarray(m.activation_plantarflexor, dtype=float))
     activation_stamps, activation_ta, activation_gas = _sorted(
         np.concatenate(activation_stamps).astype(np.int64), np.concatenate(activation_ta),
         np.concatenate(activation_gas))
 
-    joints = messages[bagio.TOPIC_INTACT_JOINT_STATES]
-    names = list(joints[0].name)
-    if bagio.ANKLE_JOINT not in names:
-        raise bagio.BagError(f'{path}: joint {bagio.ANKLE_JOINT!r} is not in '
-                             f'{bagio.TOPIC_INTACT_JOINT_STATES} names {names}')
-    column = names.index(bagio.ANKLE_JOINT)
-    if not all(len(m.effort) > column for m in joints):
-        raise bagio.BagError(f'{path}: {bagio.TOPIC_INTACT_JOINT_STATES} carries no effort '
+    try:
+        joint_stamps, intact_angle, _, intact_torque = ankle_series(
+            messages[TOPIC_INTACT_JOINT_STATES])
+    except AnkleSeriesError as error:
+        raise bagio.BagError(f'{path}: {TOPIC_INTACT_JOINT_STATES} {error}') from None
+    if intact_torque is None:
+        raise bagio.BagError(f'{path}: {TOPIC_INTACT_JOINT_STATES} carries no effort '
                              '(inverse-dynamics torque) for the ankle')
-    joint_stamps, intact_angle, intact_torque = _sorted(
-        np.array([_stamp(m) for m in joints], dtype=np.int64),
-        np.array([m.position[column] for m in joints], dtype=float),
-        np.array([m.effort[column] for m in joints], dtype=float))
+    joint_stamps, intact_angle, intact_torque = _sorted(joint_stamps, intact_angle, intact_torque)
 
     states = messages[TOPIC_PROSTHESIS_STATE]
     state_stamps, prosthesis_angle, prosthesis_torque, commanded = _sorted(
@@ -249,7 +243,7 @@ def series_from_messages(path: Path, messages: dict[str, list]) -> ClosedLoopSer
         np.array([m.commanded_torque for m in states], dtype=float))
 
     streams = [command_stamps, activation_stamps, joint_stamps, state_stamps]
-    grf = messages.get(bagio.TOPIC_INTACT_GRF) or []
+    grf = messages.get(TOPIC_INTACT_GRF) or []
     if grf:
         grf_stamps, grf_values = _sorted(np.array([_stamp(m) for m in grf], dtype=np.int64),
                                          np.array([m.wrench.force.z for m in grf], dtype=float))
@@ -259,17 +253,19 @@ def series_from_messages(path: Path, messages: dict[str, list]) -> ClosedLoopSer
     period_ns = float(np.median(np.diff(command_stamps)))
     if not stop - start > 2 * period_ns:
         raise bagio.BagError(f'{path}: the streams have no common time span (torque commands '
-                             f'{command_stamps[0] / NS:.3f}–{command_stamps[-1] / NS:.3f} s, '
-                             f'prosthesis state {state_stamps[0] / NS:.3f}–'
-                             f'{state_stamps[-1] / NS:.3f} s, intact joint states '
-                             f'{joint_stamps[0] / NS:.3f}–{joint_stamps[-1] / NS:.3f} s)')
+                             f'{command_stamps[0] / NS_PER_S:.3f}–'
+                             f'{command_stamps[-1] / NS_PER_S:.3f} s, '
+                             f'prosthesis state {state_stamps[0] / NS_PER_S:.3f}–'
+                             f'{state_stamps[-1] / NS_PER_S:.3f} s, intact joint states '
+                             f'{joint_stamps[0] / NS_PER_S:.3f}–'
+                             f'{joint_stamps[-1] / NS_PER_S:.3f} s)')
     grid = start + np.arange(int((stop - start) // period_ns) + 1) * period_ns
 
     def on_grid(stamps, values):
         return np.interp(grid - start, (stamps - start).astype(float), values)
 
     return ClosedLoopSeries(
-        time=(grid - start) / NS, sample_rate=NS / period_ns, stamp0_ns=int(start),
+        time=(grid - start) / NS_PER_S, sample_rate=NS_PER_S / period_ns, stamp0_ns=int(start),
         activation_dorsiflexor=on_grid(activation_stamps, activation_ta),
         activation_plantarflexor=on_grid(activation_stamps, activation_gas),
         model_torque=on_grid(command_stamps, model_torque),
@@ -305,7 +301,7 @@ def safety_summary(messages: dict[str, list], stamp0_ns: int, max_torque: float
         for name in names:
             target = (before if stamp < first_command else
                       during if stamp <= last_command else after)
-            target.setdefault(name, (stamp - stamp0_ns) / NS)
+            target.setdefault(name, (stamp - stamp0_ns) / NS_PER_S)
         if bits & ~seen and state.fault_text and state.fault_text not in texts:
             texts.append(state.fault_text)
         seen = bits

@@ -34,10 +34,12 @@ from emg_ankle_control.emg_quality import EmgQualityMonitor, QualityError, Quali
 from emg_ankle_control.model import activation as model_activation
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.nodes.common import (
-    DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS, TOPIC_ACTIVATION, TOPIC_RAW_EMG,
-    Health, ModelParameterGuard, declare_model_parameters, declare_node_parameters,
-    refuse_unknown_overrides)
+from emg_ankle_control.nodes.common import (Health, ModelParameterGuard, declare_model_parameters,
+                                            declare_node_parameters, refuse_unknown_overrides)
+from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
+                                      TOPIC_ACTIVATION, TOPIC_RAW_EMG, EmgPacketError,
+                                      MissingChannelError, channel_rows, emg_samples,
+                                      packet_duration_ns, stamp_to_ns)
 from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
 from emg_ankle_msgs.srv import CalibrateMvc
 from vsem_driver.runtime import NodeConfigurationError, run_node
@@ -84,9 +86,10 @@ class ActivationNode(Node):
         self.health = Health(self, 'activation_node')
         self._sample_rate = None
         self._last_sequence = None
-        self._resume_after = -math.inf  # drop packets acquired before this time (calibration)
-        self.publisher = self.create_publisher(MuscleActivation, TOPIC_ACTIVATION, STREAM_QOS)
-        self.create_subscription(EmgSamples, TOPIC_RAW_EMG, self.on_emg, STREAM_QOS)
+        self._resume_after = -math.inf  # ns: drop packets acquired before this time (calibration)
+        self.publisher = self.create_publisher(MuscleActivation, TOPIC_ACTIVATION,
+                                               STREAM_QOS.profile())
+        self.create_subscription(EmgSamples, TOPIC_RAW_EMG, self.on_emg, STREAM_QOS.profile())
         self.create_service(CalibrateMvc, '~/calibrate_mvc', self.on_calibrate)
 
     # -- parameters ------------------------------------------------------------------------
@@ -118,27 +121,25 @@ class ActivationNode(Node):
     # -- the stream ------------------------------------------------------------------------
     def _channels(self, msg: EmgSamples) -> np.ndarray | None:
         """The (2, n) block of the dorsiflexor and plantarflexor channels, or None if absent."""
-        names = list(msg.channel_names)
-        n = msg.samples_per_channel
-        data = np.asarray(msg.data, dtype=float)
-        if n < 1 or data.size != n * len(names):
+        try:
+            samples = emg_samples(msg)
+        except EmgPacketError:
             self.health.count('malformed_packets')
             return None
         try:
-            rows = [names.index(self.settings['dorsiflexor_channel']),
-                    names.index(self.settings['plantarflexor_channel'])]
-        except ValueError:
+            rows = channel_rows(msg.channel_names, (self.settings['dorsiflexor_channel'],
+                                                    self.settings['plantarflexor_channel']))
+        except MissingChannelError:
             self.health.count('missing_channel_packets')
             self.health.set(DiagnosticStatus.ERROR,
-                            f'EMG packet has channels {names}, needs '
+                            f'EMG packet has channels {list(msg.channel_names)}, needs '
                             f'{self.settings["dorsiflexor_channel"]} and '
                             f'{self.settings["plantarflexor_channel"]}')
             return None
-        return data.reshape(len(names), n)[rows]
+        return samples[rows]
 
     def on_emg(self, msg: EmgSamples) -> None:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if stamp < self._resume_after:
+        if stamp_to_ns(msg.header.stamp) < self._resume_after:
             return
         if self._last_sequence is not None:
             if msg.sequence <= self._last_sequence:
@@ -183,7 +184,7 @@ class ActivationNode(Node):
         self.health.count('packets')
 
     def _check_clock(self, msg: EmgSamples) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_to_ns(msg.header.stamp)
         if (self._next_stamp is not None and abs(stamp - self._next_stamp)
                 > self.settings['clock_jump_tolerance'] * 1e9):
             self.health.count('clock_jumps')
@@ -191,7 +192,7 @@ class ActivationNode(Node):
                             f'clock jump: EMG stamps jumped by '
                             f'{(stamp - self._next_stamp) * 1e-9:+.3f} s')
         if msg.sample_rate > 0:
-            self._next_stamp = stamp + round(msg.samples_per_channel * 1e9 / msg.sample_rate)
+            self._next_stamp = stamp + packet_duration_ns(msg)
 
     def _report_quality(self, flags: dict[str, np.ndarray]) -> None:
         channels = (self.settings['dorsiflexor_channel'], self.settings['plantarflexor_channel'])
@@ -215,7 +216,7 @@ class ActivationNode(Node):
         collection waits on its own wait set (as ``rclpy.wait_for_message`` does).
         """
         subscription = self.create_subscription(EmgSamples, TOPIC_RAW_EMG, lambda _: None,
-                                                STREAM_QOS)
+                                                STREAM_QOS.profile())
         blocks, sample_rate = [], None
         wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
         deadline = time.monotonic() + duration
@@ -248,7 +249,7 @@ class ActivationNode(Node):
             return response
         self.health.set(DiagnosticStatus.WARN, 'MVC calibration running: no activation output')
         raw, sample_rate = self._collect_raw(request.duration)
-        self._resume_after = self.get_clock().now().nanoseconds * 1e-9
+        self._resume_after = self.get_clock().now().nanoseconds
         self._sample_rate = None  # restart the filters on the live stream
         self._last_sequence = None
         if raw.shape[1] == 0:

@@ -1,43 +1,20 @@
-"""What the three nodes of ``emg_ankle_control`` share: QoS, time stamps, model parameters, health.
+"""What the three nodes of ``emg_ankle_control`` share: model parameters and health.
 
-The nodes are thin: the math lives in ``emg_ankle_control.model``. This module only wires the
-model's parameter schema to ROS parameters and gives every node the same QoS and diagnostics.
+The nodes are thin: the math lives in ``emg_ankle_control.model``, the names, QoS and message
+conversions in ``emg_ankle_control.topics``. This module only wires the model's parameter schema
+to ROS parameters and gives every node the same diagnostics.
 """
 from __future__ import annotations
 
 from typing import Iterable
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import (  # noqa: F401 (the nodes import the names from here)
-    ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, TOPIC_ACTIVATION, TOPIC_DIAGNOSTICS,
-    TOPIC_INTACT_JOINT_STATES, TOPIC_MSK_STATE, TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG,
-    TOPIC_TORQUE_COMMAND)
+from emg_ankle_control.topics import EVENT_QOS, TOPIC_DIAGNOSTICS
 from vsem_driver.runtime import NodeConfigurationError
-
-# Sensor and command topics: reliable, keep-last 1000 = 1 s at 1 kHz, so a node that stalls for
-# less than a second on a loaded machine loses nothing (docs/architecture.md).
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                        history=HistoryPolicy.KEEP_LAST)
-
-
-
-def stamp_to_seconds(stamp: Time) -> float:
-    """Seconds as a float (0.24 us resolution at today's epoch: for ages, not for pairing)."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def stamp_to_nanoseconds(stamp: Time) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def nanoseconds_to_stamp(nanoseconds: int) -> Time:
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 def declare_node_parameters(node: Node, defaults: dict) -> dict:
@@ -117,7 +94,8 @@ class Health:
         self.counters: dict[str, int] = {}
         self.level = DiagnosticStatus.OK
         self.message = 'ok'
-        self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self._publisher = node.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS,
+                                                 EVENT_QOS.profile())
         node.create_timer(period, self.publish)
 
     def count(self, key: str, increment: int = 1) -> None:

@@ -28,14 +28,14 @@ import math
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 
 from emg_ankle_control.fault_injection import EmgFaultInjector, FaultCommandError, Packet
 from emg_ankle_control.model.msk import AngleVelocityEstimator
-from emg_ankle_control.nodes.common import (
-    ANKLE_JOINT, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
-    TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, Health, declare_node_parameters,
-    nanoseconds_to_stamp, refuse_unknown_overrides)
+from emg_ankle_control.nodes.common import Health, declare_node_parameters, refuse_unknown_overrides
+from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
+                                      TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, ankle_joint_state,
+                                      emg_message, ns_to_stamp)
 from emg_ankle_msgs.msg import EmgSamples
 from vsem_driver.runtime import NodeConfigurationError, run_node
 
@@ -145,9 +145,9 @@ class EmgAcquisitionNode(Node):
             raise NodeConfigurationError(
                 f'sample_rate = {s["sample_rate"]} Hz is outside [100, {MAX_SAMPLE_RATE}] Hz')
         self.health = Health(self, 'emg_acquisition_node')
-        self.publisher = self.create_publisher(EmgSamples, TOPIC_RAW_EMG, STREAM_QOS)
+        self.publisher = self.create_publisher(EmgSamples, TOPIC_RAW_EMG, STREAM_QOS.profile())
         self.intact_publisher = self.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES,
-                                                      STREAM_QOS)
+                                                      STREAM_QOS.profile())
         self.sequence = 0
         self.samples_sent = 0
         self.injector = None
@@ -209,12 +209,11 @@ class EmgAcquisitionNode(Node):
         return self.t0 + round(k * 1e9 / self.clock_rate)
 
     def _publish_intact(self, stamp: int, index: int) -> None:
-        msg = JointState(name=[ANKLE_JOINT], position=[float(self.source.angle[index])],
-                         velocity=[float(self.source.velocity[index])])
-        if self.source.torque is not None:
-            msg.effort = [float(self.source.torque[index])]
-        msg.header.stamp = nanoseconds_to_stamp(stamp)
-        self.intact_publisher.publish(msg)
+        torque = self.source.torque
+        self.intact_publisher.publish(ankle_joint_state(
+            JointState, Header(stamp=ns_to_stamp(stamp)), float(self.source.angle[index]),
+            float(self.source.velocity[index]),
+            None if torque is None else float(torque[index])))
 
     def on_inject_fault(self, msg: String) -> None:
         if self.injector is None:
@@ -234,13 +233,10 @@ class EmgAcquisitionNode(Node):
         self.sequence += 1
         self.samples_sent += block.shape[1]
         for out in (self.injector.apply(packet) if self.injector else [packet]):
-            msg = EmgSamples(sequence=out.sequence, sample_rate=sample_rate,
-                             channel_names=list(self.settings['channel_names']),
-                             samples_per_channel=out.block.shape[1], is_envelope=is_envelope,
-                             data=out.block.ravel().tolist())
-            msg.header.stamp = nanoseconds_to_stamp(out.stamp)
-            msg.header.frame_id = self.settings['source']
-            self.publisher.publish(msg)
+            self.publisher.publish(emg_message(
+                EmgSamples, Header(stamp=ns_to_stamp(out.stamp), frame_id=self.settings['source']),
+                out.sequence, sample_rate, self.settings['channel_names'], out.block,
+                is_envelope))
             self.health.count('packets')
 
     # -- lsl -------------------------------------------------------------------------------

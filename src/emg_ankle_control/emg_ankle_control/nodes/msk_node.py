@@ -29,13 +29,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from emg_ankle_control.model import msk as model_msk
-from emg_ankle_control.nodes.common import (
-    ANKLE_JOINT, STREAM_QOS, TOPIC_ACTIVATION, TOPIC_INTACT_JOINT_STATES, TOPIC_MSK_STATE,
-    TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, Health, ModelParameterGuard,
-    declare_model_parameters, declare_node_parameters, refuse_unknown_overrides,
-    nanoseconds_to_stamp, stamp_to_nanoseconds)
+from emg_ankle_control.nodes.common import (Health, ModelParameterGuard, declare_model_parameters,
+                                            declare_node_parameters, refuse_unknown_overrides)
+from emg_ankle_control.topics import (STREAM_QOS, TOPIC_ACTIVATION, TOPIC_INTACT_JOINT_STATES,
+                                      TOPIC_MSK_STATE, TOPIC_PROSTHESIS_STATE,
+                                      TOPIC_TORQUE_COMMAND, ankle_sample, ns_to_stamp,
+                                      sample_time_ns, stamp_to_ns)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
-from vsem_driver.command_auth import CommandKeyError, load_key, sign_command
+from vsem_driver.interface import CommandKeyError, load_key, sign_command
 from vsem_driver.runtime import NodeConfigurationError, run_node
 
 NODE_DEFAULTS = {
@@ -76,17 +77,16 @@ class MskNode(Node):
         # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
         self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
         self._pending: collections.deque = collections.deque()
-        self.torque_publisher = self.create_publisher(AnkleTorque, TOPIC_TORQUE_COMMAND,
-                                                      STREAM_QOS)
-        self.state_publisher = self.create_publisher(MskState, TOPIC_MSK_STATE, STREAM_QOS)
-        self.create_subscription(MuscleActivation, TOPIC_ACTIVATION, self.on_activation,
-                                 STREAM_QOS)
+        qos = STREAM_QOS.profile()
+        self.torque_publisher = self.create_publisher(AnkleTorque, TOPIC_TORQUE_COMMAND, qos)
+        self.state_publisher = self.create_publisher(MskState, TOPIC_MSK_STATE, qos)
+        self.create_subscription(MuscleActivation, TOPIC_ACTIVATION, self.on_activation, qos)
         if self.settings['angle_source'] == 'prosthesis':
             self.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE,
-                                     self.on_prosthesis_state, STREAM_QOS)
+                                     self.on_prosthesis_state, qos)
         else:
             self.create_subscription(JointState, TOPIC_INTACT_JOINT_STATES, self.on_joint_state,
-                                     STREAM_QOS)
+                                     qos)
 
     # -- parameters ------------------------------------------------------------------------
     @staticmethod
@@ -120,16 +120,14 @@ class MskNode(Node):
 
     # -- angle input -----------------------------------------------------------------------
     def on_prosthesis_state(self, msg: ProsthesisState) -> None:
-        self._add_angle(stamp_to_nanoseconds(msg.header.stamp), msg.ankle_angle, msg.ankle_velocity)
+        self._add_angle(stamp_to_ns(msg.header.stamp), msg.ankle_angle, msg.ankle_velocity)
 
     def on_joint_state(self, msg: JointState) -> None:
-        try:
-            index = list(msg.name).index(ANKLE_JOINT)
-        except ValueError:
+        ankle = ankle_sample(msg)
+        if ankle is None:
             self.health.count('joint_states_without_ankle')
             return
-        velocity = msg.velocity[index] if len(msg.velocity) > index else 0.0
-        self._add_angle(stamp_to_nanoseconds(msg.header.stamp), msg.position[index], velocity)
+        self._add_angle(stamp_to_ns(msg.header.stamp), ankle.angle, ankle.velocity)
 
     def _add_angle(self, stamp: int, angle: float, velocity: float) -> None:
         if not (np.isfinite(angle) and np.isfinite(velocity)):
@@ -192,7 +190,7 @@ class MskNode(Node):
             self.health.set(DiagnosticStatus.ERROR, 'model torque is not finite: withheld')
             return
         stamp_ns = _last_sample_time(msg)
-        stamp = nanoseconds_to_stamp(stamp_ns)
+        stamp = ns_to_stamp(stamp_ns)
         command = AnkleTorque(sequence=msg.sequence, torque=torque,
                               dorsiflexor_torque=float(sample.dorsiflexor_torque),
                               plantarflexor_torque=float(sample.plantarflexor_torque),
@@ -214,8 +212,7 @@ class MskNode(Node):
 
 def _last_sample_time(msg: MuscleActivation) -> int:
     """Acquisition time (ns) of the last EMG sample of an activation packet."""
-    return (stamp_to_nanoseconds(msg.header.stamp)
-            + round((msg.samples_per_channel - 1) * 1e9 / msg.sample_rate))
+    return sample_time_ns(msg, msg.samples_per_channel - 1)
 
 
 def _muscle_state(values) -> MuscleState:
