@@ -28,7 +28,7 @@ activation_node:
     plantarflexor_channel: gastrocnemius_medialis
     input: auto                  # auto (follow is_envelope) | raw | envelope
     clock_jump_tolerance: 0.25   # s, EMG stamps further off than this count as a clock jump
-    quality:                     # raw-EMG watch (emg_ankle_control/emg_quality.py), on /diagnostics
+    quality:                     # raw-EMG watch (emg_ankle_control/model/emg_quality.py), on /diagnostics
       window: 0.2                # s, flat-line run length; time constant of the other indicators
       flat_level: 0.0000001      # V, every |x[k] - x[k-1]| below for window s: electrode off
       saturation_level: 0.01     # V, |x| at or beyond: saturated (more than 5 % of samples)

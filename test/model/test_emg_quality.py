@@ -1,8 +1,8 @@
-"""Raw-EMG quality watch (emg_quality.py): electrode off, saturation, mains, as a stream."""
+"""Raw-EMG quality watch (model/emg_quality.py): electrode off, saturation, mains, as a stream."""
 import numpy as np
 import pytest
 
-from emg_ankle_control.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
+from emg_ankle_control.model.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
 
 FS = 1000.0
 SETTINGS = QualitySettings()

@@ -6,7 +6,7 @@ reached; these cases pin that each one is detected however strong or weak the EM
 import numpy as np
 import pytest
 
-from emg_ankle_control.emg_quality import EmgQualityMonitor, QualitySettings
+from emg_ankle_control.model.emg_quality import EmgQualityMonitor, QualitySettings
 from emg_ankle_control.fault_injection import EmgFaultInjector, FaultCommandError, Packet
 
 FS = 2000.0

@@ -9,8 +9,8 @@ Packets with NaN / inf samples are dropped (never propagated) and counted; a jum
 sequence counter is counted as lost packets, an older sequence number (reordered packet) is
 dropped; a packet stamp more than ``clock_jump_tolerance`` away from where the previous packet
 says it should be is counted as a clock jump. Raw EMG is watched for an electrode off (flat
-line), saturation and mains interference (``emg_ankle_control.emg_quality``, ``quality.*``
-parameters). All of it shows on ``/diagnostics``, naming the channel.
+line), saturation and mains interference (``emg_ankle_control.model.emg_quality``,
+``quality.*`` parameters). All of it shows on ``/diagnostics``, naming the channel.
 
 Service ``~/calibrate_mvc`` (``CalibrateMvc``): collects the raw EMG for the given time while the
 user flexes each muscle maximally three times, takes per channel the mean of the three highest
@@ -30,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-from emg_ankle_control.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
+from emg_ankle_control.model.emg_quality import EmgQualityMonitor, QualityError, QualitySettings
 from emg_ankle_control.model import activation as model_activation
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
