@@ -1,8 +1,9 @@
-"""The layers: the model, fitting and evaluation code runs without ROS.
+"""The layers: the model, fitting, evaluation and offline I/O code runs without ROS.
 
-The math (``model/``), the fit (``fitting/``) and the analyses (``evaluation/``) import no rclpy
-and no message package (``*_msgs``, ``*_interfaces``), directly or through what they import, so
-they run on a machine without ROS and are tested without a graph. Two checks:
+The math (``model/``), the fit (``fitting/``), the analyses (``evaluation/``) and the readers and
+writers of recordings (``recordings/``) import no rclpy and no message package (``*_msgs``,
+``*_interfaces``), directly or through what they import, so they run on a machine without ROS
+and are tested without a graph. Two checks:
 
 - every ``import`` statement of their source files, also those inside functions (AST);
 - importing each of their modules in a child Python in which rclpy and the message packages
@@ -25,7 +26,7 @@ import emg_ankle_control
 
 PACKAGE = Path(emg_ankle_control.__file__).resolve().parent
 #: The ROS-free layers, subpackages of emg_ankle_control.
-ROS_FREE = ('model', 'fitting', 'evaluation')
+ROS_FREE = ('model', 'fitting', 'evaluation', 'recordings')
 #: A module that imports rclpy: the checks must refuse it.
 ROS_MODULE = 'emg_ankle_control.nodes.common'
 

@@ -1,4 +1,5 @@
-"""Chunk CRCs and the durable checkpoints of ``BagWriter`` (``emg_ankle_control.mcap_storage``).
+"""Chunk CRCs and the durable checkpoints of ``BagWriter``
+(``emg_ankle_control.recordings.mcap_storage``).
 
 The full disk is real: the writer runs in a child process whose file size is limited
 (``RLIMIT_FSIZE``), so its writes fail with EFBIG exactly as they would with ENOSPC.
@@ -16,8 +17,8 @@ import numpy as np
 import pytest
 from rosbags.rosbag2.storage_mcap import DECOMPRESSORS, McapReader
 
-from emg_ankle_control import bagio
-from emg_ankle_control.mcap_storage import CHUNK_CRC_OFFSET
+from emg_ankle_control.recordings import bagio
+from emg_ankle_control.recordings.mcap_storage import CHUNK_CRC_OFFSET
 
 BAGS = Path(__file__).resolve().parents[2] / 'bags'
 STRING = 'std_msgs/msg/String'

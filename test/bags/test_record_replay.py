@@ -6,7 +6,8 @@ import signal
 import numpy as np
 import pytest
 
-from emg_ankle_control import bagio, topics
+from emg_ankle_control import topics
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.synthetic import generate_trial
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]

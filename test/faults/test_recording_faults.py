@@ -23,7 +23,7 @@ import pytest
 from rosgraph import ROOT, executable
 from std_msgs.msg import String
 
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 BAG = ROOT / 'bags' / 'seated'

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from emg_ankle_control.model import MskParameters, predict_batch, replace
-from emg_ankle_control.trial import Trial
+from emg_ankle_control.recordings.trial import Trial
 
 RATE = 100.0
 #: The "true" parameters of the synthetic subject: Table I values, other delays / shape factors.

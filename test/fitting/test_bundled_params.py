@@ -8,7 +8,7 @@ import numpy as np
 from emg_ankle_control.cli.evaluate import evaluate_trial
 from emg_ankle_control.evaluation.windows import TimeRange
 from emg_ankle_control.model.parameters import load_yaml
-from emg_ankle_control.trial_io import load_trial
+from emg_ankle_control.recordings.trial_io import load_trial
 from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from emg_ankle_control import bagio, synthetic, topics
+from emg_ankle_control import synthetic, topics
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli import calibrate as calibrate_cli
 from emg_ankle_control.cli import evaluate as evaluate_cli
 from emg_ankle_control.cli import fit as fit_cli
@@ -19,7 +20,7 @@ from emg_ankle_control.model import MskParameters, load_yaml, mvc_from_recording
 from emg_ankle_control.model.parameters import FIT_PARAMETERS
 from emg_ankle_control.synthetic import subject
 from emg_ankle_control.synthetic.lab_files import write_lab_mvc, write_lab_trial
-from emg_ankle_control.trial_io import load_trial
+from emg_ankle_control.recordings.trial_io import load_trial
 
 RATE = 1000.0
 COLUMNS = ['--columns', 'emg_gas=MG_r']

@@ -15,9 +15,9 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from emg_ankle_control import bagio
-from emg_ankle_control.trial import Trial
-from emg_ankle_control.trial_io import TrialError, load_trial
+from emg_ankle_control.recordings import bagio
+from emg_ankle_control.recordings.trial import Trial
+from emg_ankle_control.recordings.trial_io import TrialError, load_trial
 from fuzz_mutations import assert_one_line_naming, damaged
 from test_fuzz_trial_io import _check_trial
 

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from c3d_files import write_c3d
-from emg_ankle_control.trial_io import MIN_SAMPLES, TrialError, load_trial
+from emg_ankle_control.recordings.trial_io import MIN_SAMPLES, TrialError, load_trial
 from fuzz_mutations import assert_one_line_naming
 
 

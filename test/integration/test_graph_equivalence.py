@@ -14,7 +14,7 @@ import pytest
 
 from emg_ankle_control.model import msk, parameters
 from emg_ankle_control.topics import stamp_to_ns
-from emg_ankle_control.trial_io import load_trial
+from emg_ankle_control.recordings.trial_io import load_trial
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
 from rosgraph import CONFIG, PROBE_QOS, REAL_WALKING
 

@@ -13,7 +13,8 @@ import subprocess
 
 import pytest
 
-from emg_ankle_control import bagio, synthetic
+from emg_ankle_control import synthetic
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli import make_bags as make_bags_cli
 from emg_ankle_control.synthetic.lab_files import write_lab_trial
 from rosgraph import RosGraph, executable, next_domain_id

@@ -10,9 +10,9 @@ import pytest
 
 from c3d_files import (ANALOG_RATE, FRAMES, MASS, POINT_RATE, angle_deg, moment_per_kg,
                        write_c3d)
-from emg_ankle_control import trial_io
+from emg_ankle_control.recordings import trial_io
 from emg_ankle_control.model import MskParameters, replace
-from emg_ankle_control.trial_io import REQUIRED_FOR_TORQUE, TrialError
+from emg_ankle_control.recordings.trial_io import REQUIRED_FOR_TORQUE, TrialError
 
 
 def test_plug_in_gait_c3d_reads_in_si_on_the_emg_time_base(tmp_path):

@@ -30,7 +30,7 @@ def test_real_walking_data(tmp_path):
     assert np.all(np.isfinite(table['torque']))
     assert np.allclose(table['torque'], table['dorsiflexor_torque'] + table['plantarflexor_torque'])
     # stance push-off: the model's plantarflexion torque follows the inverse dynamics
-    from emg_ankle_control.trial_io import load_trial
+    from emg_ankle_control.recordings.trial_io import load_trial
     reference = load_trial(WALK).ankle_torque
     assert np.corrcoef(table['torque'], reference)[0, 1] > 0.5
 

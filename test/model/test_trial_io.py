@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from emg_ankle_control import trial_io
-from emg_ankle_control.trial_io import TrialError
+from emg_ankle_control.recordings import trial_io
+from emg_ankle_control.recordings.trial_io import TrialError
 from rosgraph import REAL_WALKING
 
 WALK = REAL_WALKING

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emg_ankle_control import trial_io
+from emg_ankle_control.recordings import trial_io
 from emg_ankle_control.model import EmgProcessor, MskParameters, replace
-from emg_ankle_control.trial_io import TrialError
+from emg_ankle_control.recordings.trial_io import TrialError
 from rosgraph import REAL_WALKING
 
 

@@ -30,7 +30,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_runtime import message_class, stop_event
 from emg_ankle_control.topics import NS_PER_S, STREAM_QOS, ns_to_stamp
 

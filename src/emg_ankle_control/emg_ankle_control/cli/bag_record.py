@@ -25,7 +25,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_runtime import message_class, rosbags_qos, stop_event
 from emg_ankle_control.topics import STREAM_QOS
 from vsem_driver.runtime import make_executor

@@ -14,7 +14,7 @@ from rclpy.qos import QoSProfile
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 
-from emg_ankle_control.bagio import BagError
+from emg_ankle_control.recordings.bagio import BagError
 
 
 def message_class(msgtype: str):

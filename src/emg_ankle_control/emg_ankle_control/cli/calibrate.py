@@ -29,7 +29,7 @@ import numpy as np
 from .common import add_trial_options, run_command, trial_options
 from ..model.emg import CalibrationError, mvc_peaks, unit_mvc
 from ..model.parameters import MskParameters, ParameterError, load_yaml, replace, write_yaml
-from ..trial_io import read_emg
+from ..recordings.trial_io import read_emg
 
 # Model channel -> (parameter, description in messages).
 CHANNELS = (('emg.mvc_dorsiflexor', 'dorsiflexor (TA)'),

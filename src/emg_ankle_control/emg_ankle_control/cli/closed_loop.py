@@ -33,7 +33,8 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from emg_ankle_control import bagio, dds, resources
+from emg_ankle_control import dds, resources
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_play import load_messages
 from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS

@@ -7,8 +7,8 @@ import sys
 from typing import Callable, Sequence
 
 from ..model.parameters import SPECS, MskParameters
-from ..trial import Trial
-from ..trial_io import SIDES, parse_columns
+from ..recordings.trial import Trial
+from ..recordings.trial_io import SIDES, parse_columns
 
 
 def run_command(parser: argparse.ArgumentParser, command: Callable[[argparse.Namespace], int],

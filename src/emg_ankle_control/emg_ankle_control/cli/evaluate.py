@@ -29,8 +29,8 @@ from ..evaluation.paper import TABLE_II
 from ..evaluation.segmentation import TASKS
 from ..evaluation.windows import WHOLE, parse_time_range, window_slice
 from ..model import load_yaml, predict_batch
-from ..trial import Trial
-from ..trial_io import REQUIRED_FOR_TORQUE, load_trial
+from ..recordings.trial import Trial
+from ..recordings.trial_io import REQUIRED_FOR_TORQUE, load_trial
 
 
 def evaluate_trial(trial: Trial, params, task: str | None, eval_range) -> TorqueEvaluation:

@@ -24,7 +24,7 @@ from ..evaluation.windows import WHOLE, fraction_ranges, parse_time_range
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
 from ..model.parameters import FIT_PARAMETERS, MskParameters, load_yaml, write_yaml
-from ..trial_io import REQUIRED_FOR_TORQUE, load_trial
+from ..recordings.trial_io import REQUIRED_FOR_TORQUE, load_trial
 
 
 def header(result: FitResult, base: Path | None) -> str:

@@ -21,10 +21,11 @@ import sys
 from pathlib import Path
 
 from emg_ankle_control.cli.common import add_trial_options, run_command, trial_options
-from emg_ankle_control import bagio, resources, synthetic
+from emg_ankle_control import resources, synthetic
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model.parameters import load_yaml
-from emg_ankle_control.trial import Trial
-from emg_ankle_control.trial_io import MIN_RAW_EMG_RATE, load_trial
+from emg_ankle_control.recordings.trial import Trial
+from emg_ankle_control.recordings.trial_io import MIN_RAW_EMG_RATE, load_trial
 
 WALKING_BAG = 'walking_subject06'
 WALKING_SOURCE = 'ceinms-rt-subject06-walk36'   # the real trial, in resources.data_dir()
@@ -45,7 +46,7 @@ def make_walking_bag(output: Path, source: Path) -> dict[str, int]:
     ``ankle_angle_r_moment``, the GRF ``XLD.mot`` ``ground_force_vy``; the velocity is the
     gradient of the angle.
     """
-    from emg_ankle_control.trial_io import read_opensim
+    from emg_ankle_control.recordings.trial_io import read_opensim
 
     trial = read_opensim(source)
     path = output / WALKING_BAG

@@ -24,8 +24,8 @@ from .common import add_trial_options, run_command, trial_options, warn_if_uncal
 from ..model import MskParameters, load_yaml, predict_batch
 from ..model.msk import MskResult, MuscleState
 from ..model.parameters import MUSCLES
-from ..trial import Trial
-from ..trial_io import load_trial
+from ..recordings.trial import Trial
+from ..recordings.trial_io import load_trial
 
 DEFAULT_PARAMS = 'msk_params.yaml'   # in resources.config_dir()
 

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model.conventions import degrees_from_radians
 from emg_ankle_control.topics import (NS_PER_S, TOPIC_ACTIVATION, TOPIC_INTACT_GRF,
                                       TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,

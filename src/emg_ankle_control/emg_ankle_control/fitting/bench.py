@@ -59,7 +59,7 @@ def _to_reach(trace: list[tuple[int, float, float]], target: float) -> tuple[flo
 
 def load_real_trial():
     """The real walking trial as a Trial (``trial_io.load_trial`` of the OpenSim directory)."""
-    from ..trial_io import load_trial
+    from ..recordings.trial_io import load_trial
     return load_trial(resources.data_dir() / REAL_TRIAL)
 
 

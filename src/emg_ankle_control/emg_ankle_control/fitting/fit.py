@@ -17,7 +17,7 @@ from ..evaluation.metrics import r2 as r_squared
 from ..evaluation.windows import TimeRange, window_slice
 from ..model.parameters import (FIT_PARAMETERS, SPECS, MskParameters, ParameterError, replace,
                                 to_flat)
-from ..trial import Trial
+from ..recordings.trial import Trial
 from .errors import FitError
 from .objective import TorqueObjective
 from .search import DEFAULT_METHOD, minimise

@@ -27,7 +27,7 @@ from ..model import ActivationDynamics, AngleVelocityEstimator, MuscleModel, pre
 from ..model.activation import delay_samples, muscle_activation
 from ..model.geometry import GeometryError
 from ..model.parameters import SPECS, MskParameters, replace, to_flat
-from ..trial import Trial
+from ..recordings.trial import Trial
 from .errors import FitError
 
 #: Fraction of the range kept inside an open bound (the shape factor's -3 < A < 0).

@@ -107,7 +107,7 @@ def _synthetic_source(settings: dict) -> ArraySource:
 
 
 def _file_source(settings: dict) -> ArraySource:
-    from emg_ankle_control.trial_io import TrialError, load_trial
+    from emg_ankle_control.recordings.trial_io import TrialError, load_trial
     if settings['file_emg'] not in FILE_EMG:
         raise NodeConfigurationError(
             f'file_emg = {settings["file_emg"]!r} is not allowed: use one of {tuple(FILE_EMG)}')

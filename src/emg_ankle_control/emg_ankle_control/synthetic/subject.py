@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from emg_ankle_control.trial import Trial
+from emg_ankle_control.recordings.trial import Trial
 
 from . import emg, tasks
 

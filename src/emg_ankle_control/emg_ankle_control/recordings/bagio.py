@@ -29,7 +29,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
-from emg_ankle_control.mcap_storage import DurableWriter
+from emg_ankle_control.recordings.mcap_storage import DurableWriter
 from emg_ankle_control.resources import MESSAGES_PACKAGE, messages_dir
 from emg_ankle_control.topics import (
     EMG_CHANNELS, EMG_TYPE, JOINT_STATE_TYPE, NS_PER_S, STREAM_QOS, TOPIC_INTACT_GRF,
@@ -37,7 +37,7 @@ from emg_ankle_control.topics import (
     EmgPacketError, MissingChannelError, ankle_joint_state, ankle_series, channel_rows, emg_samples,
     ns_to_stamp, stamp_to_ns)
 from emg_ankle_control.topics import emg_message as _emg_message
-from emg_ankle_control.trial import Trial
+from emg_ankle_control.recordings.trial import Trial
 
 # custom_data keys of metadata.yaml (all values are strings)
 KEY_TASK = 'emg_ankle.task'
@@ -151,7 +151,7 @@ class BagWriter:
     rosbags message, ``write_raw`` takes CDR bytes. ``checkpoint`` puts everything written so far
     on disk; when a write fails (``BagWriteError``, e.g. the disk is full), closing the writer
     finishes the bag with the messages of the last checkpoint, which ``saved_counts`` gives
-    (``emg_ankle_control.mcap_storage``).
+    (``emg_ankle_control.recordings.mcap_storage``).
     """
 
     def __init__(self, path: str | Path, custom_data: dict[str, str] | None = None,

@@ -1,10 +1,10 @@
 """Readers of recorded trials: CSV, OpenSim ``.sto``/``.mot``, C3D (a file, or a directory of
 them), rosbag2.
 
-Every reader returns a :class:`~emg_ankle_control.trial.Trial` in SI units and the clinical angle
-convention, or raises :class:`TrialError` with one line naming the file and the problem. Text
-files must be UTF-8; every stream's time base must be strictly increasing and uniform, at 1 Hz
-to 100 kHz (``MIN_SAMPLE_RATE``, ``model.parameters.MAX_SAMPLE_RATE``).
+Every reader returns a :class:`~emg_ankle_control.recordings.trial.Trial` in SI units and the
+clinical angle convention, or raises :class:`TrialError` with one line naming the file and the
+problem. Text files must be UTF-8; every stream's time base must be strictly increasing and
+uniform, at 1 Hz to 100 kHz (``MIN_SAMPLE_RATE``, ``model.parameters.MAX_SAMPLE_RATE``).
 
 A trial's files may run on different clocks: a gait lab's EMG at 1-2 kHz, the ankle angle and the
 inverse-dynamics moment at 100-200 Hz over another time window. The trial's time base is that of
@@ -29,9 +29,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .model.conventions import radians_from_degrees
-from .model.emg import EmgProcessor
-from .model.parameters import MAX_SAMPLE_RATE, MskParameters
+from ..model.conventions import radians_from_degrees
+from ..model.emg import EmgProcessor
+from ..model.parameters import MAX_SAMPLE_RATE, MskParameters
 from .trial import Trial
 
 FIELDS = ('emg_ta', 'emg_gas', 'ankle_angle', 'ankle_torque', 'grf_vertical')
