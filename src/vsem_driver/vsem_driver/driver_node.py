@@ -16,10 +16,12 @@ Lifecycle (docs/safety.md, docs/vsem_protocol.md):
 Data path: each fresh ``/ankle/torque_command`` -> who may command torque
 (:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, checked at every tick from the ROS
 graph; with ``command_key_file``, the command's HMAC, sequence and stamp; docs/security.md) ->
-:class:`~vsem_driver.safety.SafetySupervisor` -> one torque frame. A frame reader thread decodes
-the device frames and builds ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every
-state frame (lowest latency, no polling); a tick timer runs the watchdog and the device timeouts
-and sends the host heartbeat. What the node publishes goes out through a child process
+:class:`~vsem_driver.safety.SafetySupervisor` -> one torque frame. The frames each way, their
+counters and the device's last frames are the :class:`~vsem_driver.session.DeviceSession`'s
+(pure, no ROS); this node is its ROS side. A frame reader thread passes the device frames to it
+and builds ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every state frame (lowest
+latency, no polling); a tick timer runs the watchdog and the device timeouts and sends the host
+heartbeat. What the node publishes goes out through a child process
 (:class:`~vsem_driver.state_relay.StateRelay`): no DDS write, which can block every thread of
 a Python process for ~335 ms, happens in the process that owns the CAN bus.
 ``~/set_enabled`` enables (clearing latched faults whose cause is gone) or disables.
@@ -49,14 +51,11 @@ from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameter
                               values)
 from .runtime import run_node
 from .safety import SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
+from .session import DeviceSession, Report
 from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
 
 DIAGNOSTICS_PERIOD_S = 1.0
-# Classes of SocketCAN error frames (linux/can/error.h), for the fault text.
-_ERROR_CLASSES = {0x1: 'tx timeout', 0x2: 'lost arbitration', 0x4: 'controller problem',
-                  0x8: 'protocol violation', 0x10: 'transceiver status', 0x20: 'no ACK',
-                  0x40: 'bus-off', 0x80: 'bus error', 0x100: 'controller restarted'}
 
 _SAFETY_DESCRIPTIONS = {
     'max_torque': 'saturation of the torque sent, N*m',
@@ -103,24 +102,16 @@ PARAMETERS = {
 }
 
 
-def error_frame_text(message: can.Message) -> str:
-    """Fault text of a CAN error frame (SocketCAN error classes in the identifier)."""
-    classes = [name for bit, name in _ERROR_CLASSES.items() if message.arbitration_id & bit]
-    return (f'CAN error frame 0x{message.arbitration_id:X} '
-            f'({", ".join(classes) or "unspecified"})')
-
-
 class VsemDriverNode(LifecycleNode):
     """The lifecycle driver: torque commands in, CAN frames out, device state published."""
 
     def __init__(self, **kwargs):
         super().__init__('vsem_driver_node', **kwargs)
         declare_parameters(self, PARAMETERS)
-        # Guards the supervisor and the bus between the executor thread and the reader thread.
+        # Guards the supervisor and the session between the executor and the reader thread.
         self._lock = threading.RLock()
-        self._bus: can.BusABC | None = None
+        self._session: DeviceSession | None = None   # from the first configure on
         self._reader: BusReader | None = None
-        self._protocol: proto.Protocol | None = None
         self._supervisor: SafetySupervisor | None = None
         self._publisher_check: CommandPublisherCheck | None = None
         self._verifier: CommandVerifier | None = None
@@ -130,7 +121,7 @@ class VsemDriverNode(LifecycleNode):
         self._tick_timer = None
         self._autostart_timer = None
         self._active = False
-        self._reset_device_view()
+        self._next_diagnostics = 0.0
 
         topics = {'state': (ProsthesisState, TOPIC_PROSTHESIS_STATE, STREAM_QOS),
                   'joint': (JointState, TOPIC_PROSTHESIS_JOINT_STATES, STREAM_QOS),
@@ -149,20 +140,9 @@ class VsemDriverNode(LifecycleNode):
             self._autostart_phase = 'configure'
             self._autostart_timer = self.create_timer(0.05, self._autostart_step)
 
-    def _reset_device_view(self) -> None:
-        self._device_counters: dict[type, int] = {}
-        self._state = proto.DeviceState(0.0, 0.0, 0)
-        self._loadcell = proto.DeviceLoadcell(0.0, 0.0, 0)
-        self._status = proto.DeviceStatus(False, True, 0, 0)
-        self._torque_counter = 0
-        self._heartbeat_counter = 0
-        self._enable_sent: bool | None = None   # None: unknown, the safe state is sent
-        self._commanded_torque = 0.0
-        self._output = TorqueOutput(0.0, False, 0, '')
-        self._reported_faults = 0
-        self._reported_stall = ''
-        self._next_heartbeat = 0.0
-        self._next_diagnostics = 0.0
+    @property
+    def _bus_open(self) -> bool:
+        return self._session is not None and self._session.bus is not None
 
     # -- parameters --------------------------------------------------------------------------
     def _limits(self, overrides=None) -> SafetyLimits:
@@ -190,7 +170,7 @@ class VsemDriverNode(LifecycleNode):
             return SetParametersResult(successful=False, reason=f'safety.{error}')
         except CommandAuthError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        if self._bus is not None:
+        if self._bus_open:
             return SetParametersResult(
                 successful=False, reason='parameters are read on configure: clean up the node, '
                                          'set them, configure again')
@@ -218,13 +198,11 @@ class VsemDriverNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         now = time.monotonic()
         with self._lock:
-            self._protocol = protocol
-            self._heartbeat_period = 1.0 / protocol.host_heartbeat.rate_hz
             self._supervisor = SafetySupervisor(limits, now)
+            self._session = DeviceSession(protocol, self._supervisor, bus)
             self._publisher_check, self._verifier = publisher_check, verifier
             self._publisher_verdict = PublisherVerdict((), ())
-            self._reset_device_view()
-            self._bus = bus
+            self._next_diagnostics = 0.0
             self._apply(now, self._supervisor.tick(now))
         self._reader = BusReader(bus, self._on_frame, self._on_bus_error, name='vsem-can-reader')
         self._tick_timer = self.create_timer(tick_period, self._on_tick)
@@ -280,7 +258,7 @@ class VsemDriverNode(LifecycleNode):
     def _release(self) -> None:
         """Safe state (zero torque, disable), then stop the reader and close the bus."""
         self._active = False
-        if self._bus is None:
+        if not self._bus_open:
             return
         now = time.monotonic()
         with self._lock:
@@ -291,7 +269,7 @@ class VsemDriverNode(LifecycleNode):
             self._tick_timer = None
         self._reader.stop()
         with self._lock:
-            bus, self._bus = self._bus, None
+            bus = self._session.close()
         try:
             bus.shutdown()
         except can.CanError as error:
@@ -349,11 +327,11 @@ class VsemDriverNode(LifecycleNode):
             if refusal:
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
-            counter = self._torque_counter
+            counter = self._session.torque_counter
             stamp = stamp_to_ns(msg.header.stamp)   # 0: not stamped
             age = (self.get_clock().now().nanoseconds - stamp) * 1e-9 if stamp else None
             self._apply(now, self._supervisor.on_command(now, msg.torque, age))
-            frame_sent = self._torque_counter != counter
+            frame_sent = self._session.torque_counter != counter
         if frame_sent and self._publish_latency:
             self._relay.put('latency',
                             Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
@@ -415,55 +393,21 @@ class VsemDriverNode(LifecycleNode):
     def _on_tick(self) -> None:
         now = time.monotonic()
         with self._lock:
-            if self._bus is None:
+            if not self._bus_open:
                 return
             self._check_command_publishers(now)
-            if now >= self._next_heartbeat:
-                self._next_heartbeat = max(self._next_heartbeat + self._heartbeat_period, now)
-                self._send_heartbeat(now)
-                if not self._output.enable:
-                    self._send_safe_state(now)   # repeated while in the safe state
+            self._session.tick(now)
         if now >= self._next_diagnostics:
             self._next_diagnostics = now + DIAGNOSTICS_PERIOD_S
             self._publish_diagnostics()
 
-    # -- frames in (reader thread) -----------------------------------------------------------
+    # -- frames (reader thread; under the lock) --------------------------------------------
     def _on_frame(self, message: can.Message) -> None:
         now = time.monotonic()
-        if message.is_error_frame:
-            with self._lock:
-                self._apply(now, self._supervisor.on_can_error(now, error_frame_text(message)))
-            return
-        try:
-            frame = proto.decode(self._protocol, message)
-            if isinstance(frame, proto.HOST_FRAMES):
-                raise proto.UnknownFrameError(
-                    f'{proto.frame_name(type(frame))} (0x{message.arbitration_id:03X}) sent by '
-                    f'another host: the VSeM bus must have one host')
-            proto.check_counter(self._protocol, frame, self._device_counters.get(type(frame)))
-        except proto.ProtocolError as error:
-            self._device_counters.clear()   # resynchronise on the next frames
-            with self._lock:
-                self._apply(now, self._supervisor.on_can_error(now, f'malformed frame: {error}'))
-            return
-        self._device_counters[type(frame)] = frame.counter
-        supervisor = self._supervisor
         with self._lock:
-            if isinstance(frame, proto.DeviceState):
-                self._state = frame
-                output = supervisor.on_device_state(now, frame.angle, frame.velocity)
-            elif isinstance(frame, proto.DeviceLoadcell):
-                self._loadcell = frame
-                output = supervisor.tick(now)
-            elif isinstance(frame, proto.DeviceStatus):
-                self._status = frame
-                output = supervisor.on_device_status(
-                    now, frame.enabled, frame.fault_bits,
-                    self._protocol.describe_device_faults(frame.fault_bits), frame.host_timeout)
-            else:
-                output = supervisor.on_device_heartbeat(now)
-            self._apply(now, output)
-        if isinstance(frame, proto.DeviceState):
+            report = self._session.on_frame(now, message)
+            self._report(report)
+        if report.state_frame:
             self._publish_state()
 
     def _on_bus_error(self, error: Exception) -> None:
@@ -474,66 +418,21 @@ class VsemDriverNode(LifecycleNode):
                                                            bus_closed=True))
         self._publish_state()
 
-    # -- frames out (under the lock) ---------------------------------------------------------
-    def _send(self, now: float, frame) -> bool:
-        if self._bus is None:
-            return False
-        try:
-            self._bus.send(proto.encode(self._protocol, frame))
-        except can.CanError as error:
-            self._supervisor.on_can_error(now, f'CAN send failed: {error}', send_failed=True)
-            return False
-        self._supervisor.on_frame_sent()
-        return True
-
-    def _send_heartbeat(self, now: float) -> None:
-        self._send(now, proto.HostHeartbeat(self._heartbeat_counter))
-        self._heartbeat_counter = proto.next_counter(self._heartbeat_counter)
-
-    def _send_torque(self, now: float, torque: float) -> bool:
-        sent = self._send(now, proto.TorqueCommand(torque, self._torque_counter))
-        self._torque_counter = proto.next_counter(self._torque_counter)
-        if sent:
-            self._commanded_torque = torque
-        return sent
-
-    def _send_safe_state(self, now: float) -> None:
-        self._send_torque(now, 0.0)
-        self._send(now, proto.EnableCommand(False))
-        self._enable_sent = False
-
     def _apply(self, now: float, output: TorqueOutput) -> None:
-        """Make the device do what ``output`` says: enable / safe-state frames, torque frame."""
-        stall_changed = output.stall != self._reported_stall
-        if stall_changed:
-            if output.stall:
-                self.get_logger().warning(f'safe state, not latched: {output.stall}')
-            elif not output.faults:
-                self.get_logger().info('stream back: torque resumes from zero at the rate limit')
-            self._reported_stall = output.stall
-        torque_frame = output.torque_frame
-        if output.enable:
-            if not self._enable_sent:
-                # a heartbeat first: after a stall of this process the device's host-heartbeat
-                # timeout may have run out, and the device would refuse the enable
-                self._send_heartbeat(now)
-                self._enable_sent = self._send(now, proto.EnableCommand(True))
-            if torque_frame:
-                self._send_torque(now, output.torque_to_send)
-            if self._supervisor.faults:          # a send failed: the CAN fault is latched
-                output = self._supervisor.tick(now)
-        if not output.enable and self._enable_sent is not False:
-            self._send_safe_state(now)
-            output = self._supervisor.tick(now)
-        self._output = output
-        if stall_changed:
-            self._publish_diagnostics()
-            self._publish_state()
-        if output.faults != self._reported_faults:
-            new = output.faults & ~self._reported_faults
-            self._reported_faults = output.faults
-            if new:
-                self.get_logger().error(f'safe state: {describe_faults(new)}: {output.text}')
+        """Make the device do what ``output`` says (:meth:`DeviceSession.apply`), and say so."""
+        self._report(self._session.apply(now, output))
+
+    def _report(self, report: Report) -> None:
+        logger = self.get_logger()
+        for level, text in report.logs:
+            # one call site per level: rclpy refuses two severities from the same line
+            if level == 'error':
+                logger.error(text)
+            elif level == 'warning':
+                logger.warning(text)
+            else:
+                logger.info(text)
+        if report.publish:
             self._publish_diagnostics()
             self._publish_state()   # also when the device frames have stopped
 
@@ -542,8 +441,9 @@ class VsemDriverNode(LifecycleNode):
         if not self.context.ok():   # SIGINT / SIGTERM: the context is gone, _release() follows
             return
         with self._lock:
-            state, loadcell, status = self._state, self._loadcell, self._status
-            output, commanded = self._output, self._commanded_torque
+            session = self._session
+            state, loadcell, status = session.state, session.loadcell, session.status
+            output, commanded = session.output, session.commanded_torque
         stamp = self.get_clock().now().to_msg()
         msg = ProsthesisState()
         msg.header.stamp = stamp
@@ -564,7 +464,8 @@ class VsemDriverNode(LifecycleNode):
         self._relay.put('joint', joint)
 
     def _publish_diagnostics(self) -> None:
-        output = self._output
+        session = self._session
+        output = session.output
         status = DiagnosticStatus()
         status.name = 'vsem_driver_node: prosthesis'
         status.hardware_id = 'vsem'
@@ -576,25 +477,24 @@ class VsemDriverNode(LifecycleNode):
             status.message = f'safe state, not latched: {output.stall}'
         elif output.safe_state:
             status.level = DiagnosticStatus.WARN
-            mode = self._supervisor.mode.value if self._supervisor else 'unconfigured'
+            mode = self._supervisor.mode.value
             status.message = f'safe state: motor disabled ({mode})'
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'enabled'
         status.values = [
             KeyValue(key='driver_faults', value=describe_faults(output.faults)),
-            KeyValue(key='device_faults', value=self._protocol.describe_device_faults(
-                self._status.fault_bits) if self._protocol else ''),
-            KeyValue(key='device_enabled', value=str(self._status.enabled)),
-            KeyValue(key='commanded_torque', value=f'{self._commanded_torque:.3f}'),
+            KeyValue(key='device_faults', value=session.protocol.describe_device_faults(
+                session.status.fault_bits)),
+            KeyValue(key='device_enabled', value=str(session.status.enabled)),
+            KeyValue(key='commanded_torque', value=f'{session.commanded_torque:.3f}'),
             KeyValue(key='command_publishers', value=', '.join(self._command_publishers)),
             KeyValue(key='commands_authenticated', value=str(self._verifier is not None)),
             KeyValue(key='stale_commands_dropped', value=str(self._stale_commands)),
             KeyValue(key='messages_dropped_unpublished', value=str(self._relay.dropped)),
-            KeyValue(key='stalls_in_window', value=str(
-                self._supervisor.stalls_in_window if self._supervisor else 0)),
+            KeyValue(key='stalls_in_window', value=str(self._supervisor.stalls_in_window)),
             KeyValue(key='stale_commands_dropped_after_stall', value=str(
-                self._supervisor.stale_commands_dropped if self._supervisor else 0)),
+                self._supervisor.stale_commands_dropped)),
         ]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()

@@ -1,0 +1,171 @@
+"""Tests of vsem_driver.session without ROS: real CAN frames through a python-can virtual bus.
+
+The session sends on its bus; a second client of the same virtual channel (the device's side)
+receives what it sent and sends the device's frames, which go through ``on_frame``.
+"""
+from __future__ import annotations
+
+import itertools
+
+import can
+import pytest
+
+from vsem_driver import interface
+from vsem_driver import protocol as proto
+from vsem_driver.safety import SafetyLimits, SafetySupervisor
+from vsem_driver.session import DeviceSession, Report
+
+PROTOCOL = proto.Protocol()
+LIMITS = SafetyLimits()
+_channels = itertools.count()
+
+
+class Device:
+    """The other end of the bus: receives the host's frames, encodes the device's."""
+
+    def __init__(self, channel: str):
+        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+        self.counters = {kind: 0 for kind in proto.DEVICE_FRAMES}
+
+    def received(self) -> list:
+        frames = []
+        while (message := self.bus.recv(0.0)) is not None:
+            frames.append(proto.decode(PROTOCOL, message))
+        return frames
+
+    def message(self, kind, *fields) -> can.Message:
+        counter = self.counters[kind]
+        self.counters[kind] = proto.next_counter(counter)
+        return proto.encode(PROTOCOL, kind(*fields, counter))
+
+    def alive(self, session: DeviceSession, t: float, angle: float = 0.0) -> Report:
+        """Heartbeat, state and status frames of a healthy device at ``t``."""
+        report = session.on_frame(t, self.message(proto.DeviceHeartbeat))
+        report += session.on_frame(t, self.message(proto.DeviceState, angle, 0.0))
+        return report + session.on_frame(t, self.message(proto.DeviceStatus, True, False, 0))
+
+
+@pytest.fixture
+def pair():
+    channel = f'session_test_{next(_channels)}'
+    host = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+    device = Device(channel)
+    session = DeviceSession(PROTOCOL, SafetySupervisor(LIMITS, 0.0), host)
+    yield session, device
+    host.shutdown()
+    device.bus.shutdown()
+
+
+def enabled(session: DeviceSession, device: Device, t: float = 0.0) -> None:
+    device.alive(session, t)
+    granted, reason = session.supervisor.request_enable(t)
+    assert granted, reason
+    device.received()
+
+
+def test_the_first_output_sends_the_safe_state(pair):
+    session, device = pair
+    report = session.apply(0.0, session.supervisor.tick(0.0))
+    assert report == Report()
+    frames = device.received()
+    assert frames == [proto.TorqueCommand(0.0, 0), proto.EnableCommand(False)]
+    assert session.apply(0.001, session.supervisor.tick(0.001)) == Report()
+    assert device.received() == []   # once: the safe state is not sent again by apply
+
+
+def test_a_command_enables_with_a_heartbeat_first_then_sends_torque(pair):
+    session, device = pair
+    enabled(session, device)
+    session.apply(0.001, session.supervisor.on_command(0.001, 2.0, 0.001))
+    frames = device.received()
+    assert [type(f) for f in frames] == [proto.HostHeartbeat, proto.EnableCommand,
+                                         proto.TorqueCommand]
+    assert frames[1].enable
+    assert session.torque_counter == proto.next_counter(frames[2].counter)
+    session.apply(0.002, session.supervisor.on_command(0.002, 2.0, 0.001))
+    frames = device.received()
+    assert [type(f) for f in frames] == [proto.TorqueCommand]   # enabled already
+    assert session.commanded_torque == pytest.approx(frames[0].torque, abs=0.01)
+    assert frames[0].torque > 0.0   # from zero at the rate limit
+
+
+def test_device_frames_update_the_view_and_a_state_frame_is_reported(pair):
+    session, device = pair
+    report = session.on_frame(0.0, device.message(proto.DeviceState, 0.1, -0.2))
+    assert report.state_frame
+    assert (session.state.angle, session.state.velocity) == pytest.approx((0.1, -0.2))
+    report = session.on_frame(0.0, device.message(proto.DeviceLoadcell, 3.0, 1.5))
+    assert not report.state_frame and session.loadcell.torque == pytest.approx(3.0)
+    session.on_frame(0.0, device.message(proto.DeviceStatus, True, False, 0))
+    assert session.status.enabled
+
+
+def test_a_malformed_frame_latches_the_can_fault_and_resynchronises(pair):
+    session, device = pair
+    enabled(session, device)
+    session.apply(0.001, session.supervisor.on_command(0.001, 2.0, 0.001))
+    device.received()
+    good = device.message(proto.DeviceState, 0.0, 0.0)
+    report = session.on_frame(0.002, can.Message(arbitration_id=good.arbitration_id,
+                                                 is_extended_id=good.is_extended_id,
+                                                 data=good.data[:-1]))
+    assert session.output.faults & interface.FAULT_CAN and not session.output.enable
+    assert report.publish
+    assert report.logs[-1][0] == 'error' and 'malformed frame' in report.logs[-1][1]
+    assert [(type(f), f.torque if isinstance(f, proto.TorqueCommand) else f.enable)
+            for f in device.received()] == [(proto.TorqueCommand, 0.0),
+                                            (proto.EnableCommand, False)]
+    # the counters start anew: a frame with any counter is accepted again
+    device.counters[proto.DeviceState] = 200
+    assert session.on_frame(0.003, device.message(proto.DeviceState, 0.0, 0.0)).state_frame
+
+
+def test_a_repeated_counter_is_a_can_fault(pair):
+    session, device = pair
+    session.on_frame(0.0, device.message(proto.DeviceHeartbeat))
+    device.counters[proto.DeviceHeartbeat] = 0
+    session.on_frame(0.001, device.message(proto.DeviceHeartbeat))
+    assert session.output.faults & interface.FAULT_CAN
+
+
+def test_a_host_frame_from_another_host_is_a_can_fault(pair):
+    session, device = pair
+    report = session.on_frame(0.0, proto.encode(PROTOCOL, proto.TorqueCommand(1.0, 0)))
+    assert session.output.faults & interface.FAULT_CAN
+    assert 'another host' in report.logs[-1][1]
+
+
+def test_an_error_frame_is_a_can_fault_named_by_its_class(pair):
+    session, _ = pair
+    report = session.on_frame(0.0, can.Message(arbitration_id=0x40, is_error_frame=True))
+    assert session.output.faults & interface.FAULT_CAN
+    assert 'bus-off' in report.logs[-1][1]
+
+
+def test_tick_sends_the_heartbeat_at_its_rate_and_repeats_the_safe_state(pair):
+    session, device = pair
+    period = 1.0 / PROTOCOL.host_heartbeat.rate_hz
+    session.apply(0.0, session.supervisor.tick(0.0))
+    device.received()
+    session.tick(0.0)
+    assert device.received() == [proto.HostHeartbeat(0), proto.TorqueCommand(0.0, 1),
+                                 proto.EnableCommand(False)]
+    session.tick(0.5 * period)
+    assert device.received() == []
+    session.tick(period)
+    assert [type(f) for f in device.received()] == [proto.HostHeartbeat, proto.TorqueCommand,
+                                                    proto.EnableCommand]
+
+
+def test_a_failed_send_latches_the_can_fault_and_the_closed_session_sends_nothing(pair):
+    session, device = pair
+    enabled(session, device)
+    session.close().shutdown()
+    session.bus = can.Bus(interface='virtual', channel='session_test_closed')
+    session.bus.shutdown()   # a bus that fails every send
+    session.apply(0.001, session.supervisor.on_command(0.001, 2.0, 0.001))
+    assert session.output.faults & interface.FAULT_CAN and not session.output.enable
+    assert session.commanded_torque == 0.0
+    session.close()
+    session.tick(1.0)
+    assert device.received() == []
