@@ -1,4 +1,4 @@
-"""Tests of vsem_driver.sim_model: the simulated prosthesis dynamics and its sensors."""
+"""Tests of vsem_driver.sim_model: the simulated prosthesis dynamics, its sensors, its firmware."""
 from __future__ import annotations
 
 import math
@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
+from vsem_driver import interface
+from vsem_driver import protocol as proto
 from vsem_driver.sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParameters,
-                                   SimulatedVsem, human_coupling_torque)
+                                   SimulatedFirmware, SimulatedVsem, human_coupling_torque)
 
 PARAMS = SimParameters()
 
@@ -130,3 +132,73 @@ def test_parameters_refuse_nonsense(kwargs, match):
 def test_coupling_parameters_are_validated():
     with pytest.raises(SimParameterError, match='load_scale = -1'):
         HumanCoupling(load_scale=-1.0)
+
+
+# -- the firmware ---------------------------------------------------------------------------------
+HOST_TIMEOUT = 0.2
+
+
+def firmware_enabled(t: float = 0.0) -> SimulatedFirmware:
+    """Firmware that has heard the host's heartbeat and enabled its motor at ``t``."""
+    firmware = SimulatedFirmware(proto.Protocol(), HOST_TIMEOUT, max_motor_torque=100.0)
+    assert firmware.on_host_frame(t, proto.HostHeartbeat(0), 0) == ''
+    firmware.on_host_frame(t, proto.EnableCommand(True), 0)
+    assert firmware.enabled
+    return firmware
+
+
+def test_firmware_enables_only_with_a_fresh_host_heartbeat_and_no_fault():
+    firmware = SimulatedFirmware(proto.Protocol(), HOST_TIMEOUT, max_motor_torque=100.0)
+    firmware.on_host_frame(0.0, proto.EnableCommand(True), 0)
+    assert not firmware.enabled                       # no heartbeat yet
+    firmware.on_host_frame(0.0, proto.HostHeartbeat(0), 0)
+    firmware.on_host_frame(0.0, proto.EnableCommand(True), interface.DEVICE_FAULT_BITS[0][0])
+    assert not firmware.enabled                       # an injected fault bit
+    firmware.on_host_frame(0.1, proto.EnableCommand(True), 0)
+    assert firmware.enabled
+    assert firmware.update(HOST_TIMEOUT, 0) == 0 and firmware.enabled   # heartbeat at 0
+    assert firmware.update(HOST_TIMEOUT + 0.01, 0) == 0 and not firmware.enabled
+
+
+def test_firmware_takes_the_torque_reference_and_a_disable_switches_the_motor_off():
+    firmware = firmware_enabled()
+    firmware.on_host_frame(0.01, proto.TorqueCommand(12.5, 0), 0)
+    firmware.on_host_frame(0.02, proto.TorqueCommand(-3.0, 1), 0)
+    assert firmware.reference == -3.0
+    firmware.on_host_frame(0.03, proto.EnableCommand(False), 0)
+    assert not firmware.enabled
+    firmware.motor_off()
+    assert not firmware.enabled
+
+
+def test_firmware_latches_a_wrong_counter_until_reported_and_disabled():
+    firmware = firmware_enabled()
+    firmware.on_host_frame(0.01, proto.TorqueCommand(1.0, 0), 0)
+    rejected = firmware.on_host_frame(0.02, proto.TorqueCommand(2.0, 5), 0)
+    assert 'torque frame rejected' in rejected and firmware.reference == 1.0
+    assert firmware.update(0.02, 0) == interface.DEVICE_FAULT_COMMAND_COUNTER
+    assert not firmware.enabled
+    firmware.on_host_frame(0.03, proto.EnableCommand(False), 0)
+    assert firmware.latched_bits                      # not reported yet: still latched
+    firmware.status_sent()
+    firmware.on_host_frame(0.04, proto.EnableCommand(False), 0)
+    assert firmware.latched_bits == 0
+    # resynchronised: the next torque frame's counter is taken as it is
+    assert firmware.on_host_frame(0.05, proto.TorqueCommand(1.0, 9), 0) == ''
+
+
+def test_firmware_latches_a_reference_beyond_its_limit_and_an_enable_clears_it():
+    firmware = firmware_enabled()
+    firmware.on_host_frame(0.01, proto.TorqueCommand(150.0, 0), 0)
+    assert firmware.reference == 0.0
+    assert firmware.update(0.01, 0) == interface.DEVICE_FAULT_COMMAND_RANGE
+    firmware.on_host_frame(0.02, proto.HostHeartbeat(1), 0)
+    firmware.on_host_frame(0.02, proto.EnableCommand(True), 0)
+    assert firmware.latched_bits == 0 and firmware.enabled
+
+
+def test_firmware_resynchronises_the_counter_after_a_host_timeout():
+    firmware = firmware_enabled()
+    firmware.on_host_frame(0.01, proto.TorqueCommand(1.0, 0), 0)
+    assert firmware.on_host_frame(1.0, proto.TorqueCommand(1.0, 7), 0) == ''   # a new host
+    assert firmware.latched_bits == 0

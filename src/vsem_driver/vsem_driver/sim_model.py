@@ -1,4 +1,8 @@
-"""Dynamics of the simulated VSeM ankle prosthesis, pure (no ROS, no CAN); docs/simulator.md.
+"""The simulated VSeM ankle prosthesis, pure (no ROS, no bus): dynamics and firmware;
+docs/simulator.md.
+
+:class:`SimulatedVsem` is the mechanics, :class:`SimulatedFirmware` the device's side of the
+protocol (what it does with the host's frames).
 
 Two inertias coupled by the series elastic element (SEA), all angles at the ankle joint, clinical
 convention (rad, 0 = foot perpendicular to the shank, + dorsiflexion), torques + dorsiflexion:
@@ -25,6 +29,9 @@ from collections import deque
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from . import protocol as proto
+from .interface import DEVICE_FAULT_COMMAND_COUNTER, DEVICE_FAULT_COMMAND_RANGE
 
 
 class SimParameterError(ValueError):
@@ -259,3 +266,82 @@ class SimulatedVsem:
                            velocity=self.velocity,
                            loadcell_torque=self.series_torque + noise,
                            motor_current=self.motor_torque / p.torque_constant)
+
+
+class SimulatedFirmware:
+    """The device's side of the protocol, pure: decoded host frames in; the motor's enable, the
+    torque reference and the latched fault bits out (docs/simulator.md).
+
+    - the motor is enabled by an enable frame only while the host heartbeat is fresh (at most
+      ``host_timeout`` s old) and no fault bit is set; a disable frame, a host heartbeat timeout
+      or a fault bit switch it off (:meth:`update`);
+    - a torque frame whose rolling counter did not advance by one latches the
+      ``command_counter`` bit, a reference beyond ``max_motor_torque`` the ``command_range`` bit;
+      both are cleared by the next enable frame, or by a disable frame once a status frame has
+      reported them (:meth:`status_sent`: the host is then in its safe state and may re-enable);
+      after a host heartbeat timeout the counter resynchronises on the next torque frame (a new
+      host session: a restarted driver).
+    """
+
+    def __init__(self, protocol: proto.Protocol, host_timeout: float, max_motor_torque: float):
+        self._protocol = protocol
+        self._host_timeout = host_timeout
+        self._max_motor_torque = max_motor_torque
+        self.enabled = False
+        self.reference = 0.0            # torque reference, N*m
+        self.latched_bits = 0
+        self._latched_reported = False  # a status frame has carried the latched bits
+        self._host_heartbeat_t: float | None = None
+        self._command_counter: int | None = None
+
+    def host_alive(self, now: float) -> bool:
+        return self._host_heartbeat_t is not None and \
+            now - self._host_heartbeat_t <= self._host_timeout
+
+    def on_host_frame(self, now: float, frame, injected_bits: int) -> str:
+        """A decoded host frame at ``now``; ``injected_bits``: the fault bits injected at the
+        device. Returns why the frame was rejected ('' when it was not)."""
+        if isinstance(frame, proto.HostHeartbeat):
+            self._host_heartbeat_t = now
+        elif isinstance(frame, proto.EnableCommand):
+            if frame.enable:
+                self.latched_bits = 0
+                self._command_counter = None
+                self.enabled = self.host_alive(now) and not injected_bits
+                self.reference = 0.0
+            else:
+                self.enabled = False
+                if self._latched_reported:   # the host has seen them: it is in its safe state
+                    self.latched_bits = 0
+                    self._command_counter = None
+        elif isinstance(frame, proto.TorqueCommand):
+            if not self.host_alive(now):
+                self._command_counter = None   # a new host session: resynchronise
+            try:
+                proto.check_counter(self._protocol, frame, self._command_counter)
+            except proto.CounterError as error:
+                self.latched_bits |= DEVICE_FAULT_COMMAND_COUNTER
+                self._command_counter = None
+                return f'torque frame rejected: {error}'
+            self._command_counter = frame.counter
+            if abs(frame.torque) > self._max_motor_torque:
+                self.latched_bits |= DEVICE_FAULT_COMMAND_RANGE
+            else:
+                self.reference = frame.torque
+        return ''
+
+    def update(self, now: float, injected_bits: int, switch_off: bool = False) -> int:
+        """The fault bits the device reports now; a fault bit, a stale host heartbeat or
+        ``switch_off`` (a device-side reset) switch the motor off."""
+        fault_bits = injected_bits | self.latched_bits
+        if fault_bits or not self.host_alive(now) or switch_off:
+            self.enabled = False
+        return fault_bits
+
+    def status_sent(self) -> None:
+        """A status frame with the fault bits of :meth:`update` went out."""
+        self._latched_reported = bool(self.latched_bits)
+
+    def motor_off(self) -> None:
+        """The motor stops (the device lost its bus)."""
+        self.enabled = False

@@ -3,16 +3,9 @@
 The device loop runs in a thread of its own at the protocol's ``device_state`` rate: it reads
 the host frames waiting on the bus, integrates :class:`~vsem_driver.sim_model.SimulatedVsem` up
 to the present in fixed steps, and sends state + loadcell frames every cycle, status and
-heartbeat frames at their rates. Device behaviour (docs/simulator.md):
-
-- the motor is enabled by an enable frame only while the host heartbeat is fresh and no device
-  fault bit is set; a disable frame, a host heartbeat timeout or a fault bit switch it off;
-- a torque frame whose rolling counter did not advance by one sets the ``command_counter``
-  fault bit, a reference beyond ``model.max_motor_torque`` the ``command_range`` bit; both are
-  cleared by the next enable frame, or by a disable frame once a status frame has reported them
-  (the host is then in its safe state: it can re-enable); after a host heartbeat timeout the
-  counter resynchronises on the next torque frame (a new host session: a restarted driver);
-- malformed host frames are ignored (and logged).
+heartbeat frames at their rates. What the device does with the host's frames is
+:class:`~vsem_driver.sim_model.SimulatedFirmware` (docs/simulator.md); malformed host frames are
+ignored (and logged).
 
 ROS inputs: ``/prosthesis/external_torque`` (std_msgs/Float64, N*m, + dorsiflexion),
 ``/intact/joint_states`` (joint ``ankle``; the human coupling, parameters ``human_*``), and
@@ -34,14 +27,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from . import protocol as proto
-from .interface import (DEVICE_FAULT_COMMAND_COUNTER, DEVICE_FAULT_COMMAND_RANGE, EVENT_QOS,
-                        STREAM_QOS, TOPIC_EXTERNAL_TORQUE, TOPIC_INTACT_JOINT_STATES,
+from .interface import (EVENT_QOS, STREAM_QOS, TOPIC_EXTERNAL_TORQUE, TOPIC_INTACT_JOINT_STATES,
                         TOPIC_SIM_INJECT_FAULT, ankle_sample)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import NodeConfigurationError, run_node
 from .sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParameters,
-                        SimulatedVsem)
+                        SimulatedFirmware, SimulatedVsem)
 from .transport import TransportError, open_bus
 
 # Longest stretch of simulated time caught up in one cycle; beyond it the model skips ahead.
@@ -142,7 +134,6 @@ class VsemSimNode(Node):
             self._bus = open_bus(params['can_interface'], params['can_channel'])
         except (proto.ProtocolError, SimParameterError, TransportError, ValueError) as error:
             raise NodeConfigurationError(str(error)) from None
-        self._host_timeout_s = params['host_heartbeat_timeout']
         self._lock = threading.Lock()
         self._mode = 'normal' if mode in ('', 'motor_off') else mode
         self._injected_bits = bits or 0
@@ -152,12 +143,8 @@ class VsemSimNode(Node):
         # a worn prosthesis is held by its user from the start (human coupling on), not free
         self._intact = IntactJoint(0.0, 0.0, 0.0)
         # device state, owned by the device thread
-        self._enabled = False
-        self._reference = 0.0
-        self._latched_bits = 0
-        self._latched_reported = False   # a status frame has carried the latched bits
-        self._host_heartbeat_t: float | None = None
-        self._command_counter: int | None = None
+        self._firmware = SimulatedFirmware(self._protocol, params['host_heartbeat_timeout'],
+                                           self._model.parameters.max_motor_torque)
         self._counters = {frame_type: 0 for frame_type in proto.DEVICE_FRAMES}
         self._bus_failed = False
 
@@ -248,7 +235,7 @@ class VsemSimNode(Node):
 
     def _bus_lost(self, error: Exception) -> None:
         self._bus_failed = True
-        self._enabled = False
+        self._firmware.motor_off()
         self.get_logger().error(f'CAN bus lost, the simulated motor is off: {error}')
 
     def _next(self, frame_type) -> int:
@@ -256,11 +243,10 @@ class VsemSimNode(Node):
         self._counters[frame_type] = proto.next_counter(counter)
         return counter
 
-    def _host_alive(self, now: float) -> bool:
-        return self._host_heartbeat_t is not None and \
-            now - self._host_heartbeat_t <= self._host_timeout_s
-
     def _receive(self, now: float) -> None:
+        """Every host frame waiting on the bus, to the firmware."""
+        with self._lock:
+            injected = self._injected_bits
         while not self._bus_failed:
             try:
                 message = self._bus.recv(0.0)
@@ -272,44 +258,14 @@ class VsemSimNode(Node):
             if message.is_error_frame:
                 continue
             try:
-                frame = proto.decode(self._protocol, message)
-                if isinstance(frame, proto.TorqueCommand):
-                    if not self._host_alive(now):
-                        self._command_counter = None   # a new host session: resynchronise
-                    proto.check_counter(self._protocol, frame, self._command_counter)
-            except proto.CounterError as error:
-                self.get_logger().error(f'torque frame rejected: {error}')
-                self._latched_bits |= DEVICE_FAULT_COMMAND_COUNTER
-                self._command_counter = None
-                continue
+                rejected = self._firmware.on_host_frame(
+                    now, proto.decode(self._protocol, message), injected)
             except proto.ProtocolError as error:
                 self.get_logger().warning(f'host frame ignored: {error}',
                                           throttle_duration_sec=1.0)
                 continue
-            self._on_host_frame(now, frame)
-
-    def _on_host_frame(self, now: float, frame) -> None:
-        if isinstance(frame, proto.HostHeartbeat):
-            self._host_heartbeat_t = now
-        elif isinstance(frame, proto.EnableCommand):
-            if frame.enable:
-                self._latched_bits = 0
-                self._command_counter = None
-                with self._lock:
-                    injected = self._injected_bits
-                self._enabled = self._host_alive(now) and not injected
-                self._reference = 0.0
-            else:
-                self._enabled = False
-                if self._latched_reported:   # the host has seen them: it is in its safe state
-                    self._latched_bits = 0
-                    self._command_counter = None
-        elif isinstance(frame, proto.TorqueCommand):
-            self._command_counter = frame.counter
-            if abs(frame.torque) > self._model.parameters.max_motor_torque:
-                self._latched_bits |= DEVICE_FAULT_COMMAND_RANGE
-            else:
-                self._reference = frame.torque
+            if rejected:
+                self.get_logger().error(rejected)
 
     def _device_loop(self) -> None:
         try:
@@ -331,21 +287,23 @@ class VsemSimNode(Node):
             with self._lock:
                 external, coupling, intact = self._external_torque, self._coupling, self._intact
                 mode, injected = self._mode, self._injected_bits
-            fault_bits = injected | self._latched_bits
-            if fault_bits or not self._host_alive(now) or self._switch_off.is_set():
+            switch_off = self._switch_off.is_set()
+            fault_bits = self._firmware.update(now, injected, switch_off)
+            if switch_off:
                 self._switch_off.clear()
-                self._enabled = False
             if now - model_t > MAX_CATCH_UP_S:
                 model_t = now - MAX_CATCH_UP_S
             while model_t + dt <= now:
-                self._model.step(self._reference, self._enabled, external, coupling, intact)
+                self._model.step(self._firmware.reference, self._firmware.enabled, external,
+                                 coupling, intact)
                 model_t += dt
             if mode != 'silence':
                 self._send_state(mode == 'corrupt')
                 if now >= next_status:
-                    self._send(proto.DeviceStatus(self._enabled, not self._host_alive(now),
-                                                  fault_bits, self._next(proto.DeviceStatus)))
-                    self._latched_reported = bool(self._latched_bits)
+                    self._send(proto.DeviceStatus(self._firmware.enabled,
+                                                  not self._firmware.host_alive(now), fault_bits,
+                                                  self._next(proto.DeviceStatus)))
+                    self._firmware.status_sent()
                     next_status += status_period
                 if now >= next_heartbeat:
                     self._send(proto.DeviceHeartbeat(self._next(proto.DeviceHeartbeat)))
