@@ -2,14 +2,15 @@
 
 Packets of ``samples_per_packet`` samples per channel (default 10, a packet every 10 ms at 1 kHz;
 1 works too, at a CPU cost the README's benchmarks give), stamped with the
-acquisition time of their first sample and a sequence counter. Sources (parameter ``source``):
+acquisition time of their first sample and a sequence counter. Sources (parameter ``source``;
+``emg_ankle_control.nodes.emg_sources``, one interface for all):
 
 - ``synthetic``: the project's virtual subject (``emg_ankle_control.synthetic``), seeded, looped;
 - ``file``: a trial file (CSV / OpenSim ``.sto``/``.mot`` / OpenSim trial folder / bag, as
   ``predict`` reads it) replayed in real time, or faster / slower with ``rate_factor``;
 - ``lsl``: a Lab Streaming Layer inlet (Delsys, Noraxon, OpenBCI, ... stream over LSL).
 
-For ``synthetic`` and ``file`` the node is the acquisition clock: sample k is stamped
+For ``synthetic`` and ``file`` the source is the acquisition clock: sample k is stamped
 ``t0 + k / (sample_rate * rate_factor)`` and published when that time has come (late timer ticks
 are caught up, nothing is skipped). These sources also publish the trial's intact-side ankle angle
 and torque on ``/intact/joint_states`` (one message per packet, the packet's last sample, sent
@@ -23,16 +24,14 @@ the wall clock.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header, String
 
 from emg_ankle_control.fault_injection import EmgFaultInjector, FaultCommandError, Packet
-from emg_ankle_control.model.msk import AngleVelocityEstimator
 from emg_ankle_control.nodes.common import Health, declare_node_parameters, refuse_unknown_overrides
+from emg_ankle_control.nodes.emg_sources import ArraySource, EmgSource, IntactSample, LslSource
 from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
                                       TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, ankle_joint_state,
                                       emg_message, ns_to_stamp)
@@ -73,37 +72,12 @@ MAX_SAMPLE_RATE = 4000.0
 SETTLE_NS = 500_000_000  # start_after_subscribers: wait 0.5 s more once they are there
 
 
-class ArraySource:
-    """A whole recording in memory: raw EMG (or envelopes), angle, velocity and torque."""
-
-    def __init__(self, emg: np.ndarray, sample_rate: float, is_envelope: bool,
-                 angle: np.ndarray, torque: np.ndarray | None, loop: bool):
-        self.emg = np.asarray(emg, dtype=float)
-        self.sample_rate = float(sample_rate)
-        self.is_envelope = is_envelope
-        self.angle = np.asarray(angle, dtype=float)
-        self.velocity = AngleVelocityEstimator(self.sample_rate).process(self.angle)
-        self.torque = None if torque is None else np.asarray(torque, dtype=float)
-        self.loop = loop
-
-    @property
-    def length(self) -> int:
-        return self.emg.shape[1]
-
-    def indices(self, first: int, count: int) -> np.ndarray | None:
-        """Sample indices of samples ``first .. first+count-1`` of the stream, or None at the end."""
-        idx = np.arange(first, first + count)
-        if self.loop:
-            return idx % self.length
-        return idx if idx[-1] < self.length else None
-
-
 def _synthetic_source(settings: dict) -> ArraySource:
     from emg_ankle_control import synthetic
     trial = synthetic.generate_trial(settings['synthetic_task'], seed=settings['synthetic_seed'],
                                      sample_rate=settings['sample_rate'])
     return ArraySource(trial.emg, trial.sample_rate, False, trial.ankle_angle,
-                       trial.ankle_torque, settings['loop'])
+                       trial.ankle_torque, settings['loop'], settings['rate_factor'])
 
 
 def _file_source(settings: dict) -> ArraySource:
@@ -119,7 +93,7 @@ def _file_source(settings: dict) -> ArraySource:
         raise NodeConfigurationError(f'file_path = {settings["file_path"]}: {error}') from None
     return ArraySource(np.vstack([trial.emg_ta, trial.emg_gas]), trial.sample_rate,
                        trial.is_envelope, trial.ankle_angle, trial.ankle_torque,
-                       settings['loop'])
+                       settings['loop'], settings['rate_factor'])
 
 
 class EmgAcquisitionNode(Node):
@@ -149,76 +123,61 @@ class EmgAcquisitionNode(Node):
         self.intact_publisher = self.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES,
                                                       STREAM_QOS.profile())
         self.sequence = 0
-        self.samples_sent = 0
         self.injector = None
         if s['allow_fault_injection']:
             self.get_logger().warn('fault injection is allowed (~/inject_fault): tests only')
             self.create_subscription(String, '~/inject_fault', self.on_inject_fault, 10)
+        self.source: EmgSource
         if s['source'] == 'lsl':
-            from emg_ankle_control.nodes.lsl_source import LslSource
-            self.lsl = LslSource(s['lsl_stream_name'], s['lsl_stream_type'],
-                                 s['lsl_channel_indices'], s['lsl_resolve_timeout'])
-            self.source = None
-            self.create_timer(0.002, self.on_lsl_tick)
-            return
-        self.source = _synthetic_source(s) if s['source'] == 'synthetic' else _file_source(s)
-        if self.source.sample_rate > MAX_SAMPLE_RATE:
-            raise NodeConfigurationError(
-                f'the source\'s sample rate {self.source.sample_rate} Hz is above '
-                f'{MAX_SAMPLE_RATE} Hz')
-        self.clock_rate = self.source.sample_rate * s['rate_factor']
-        self.t0 = None  # set at the first tick that may publish
-        period = s['samples_per_packet'] / self.clock_rate
-        self.timer = self.create_timer(period, self.on_tick)
+            self.source = LslSource(s['lsl_stream_name'], s['lsl_stream_type'],
+                                    s['lsl_channel_indices'], s['lsl_resolve_timeout'])
+        else:
+            self.source = (_synthetic_source(s) if s['source'] == 'synthetic'
+                           else _file_source(s))
+            if self.source.sample_rate > MAX_SAMPLE_RATE:
+                raise NodeConfigurationError(
+                    f'the source\'s sample rate {self.source.sample_rate} Hz is above '
+                    f'{MAX_SAMPLE_RATE} Hz')
+        self.timer = self.create_timer(self.source.poll_period(s['samples_per_packet']),
+                                       self.on_tick)
 
-    # -- synthetic / file ------------------------------------------------------------------
     def on_tick(self) -> None:
         n = self.settings['samples_per_packet']
         now = self.get_clock().now().nanoseconds
-        if self.t0 is None:
-            wanted = self.settings['start_after_subscribers']
-            wanted_intact = self.settings['start_after_intact_subscribers']
-            if (self.publisher.get_subscription_count() < wanted
-                    or self.intact_publisher.get_subscription_count() < wanted_intact):
-                return
-            # the subscribers' side of the discovery may lag ours: give it SETTLE_NS
-            settle = SETTLE_NS if wanted + wanted_intact > 0 else 0
-            # the clock's phase is the timer's nominal tick time (not this tick's late start):
-            # the first packet's last sample is acquired at that tick
-            nominal = now + self.timer.time_until_next_call() - self.timer.timer_period_ns
-            self.t0 = nominal + settle - round((n - 1) * 1e9 / self.clock_rate)
-        if now < self.t0:
+        if isinstance(self.source, ArraySource) and self.source.t0 is None:
+            self._start_clock(n, now)
+        for packet in self.source.packets(n, now):
+            if packet.intact is not None and self.settings['publish_intact']:
+                self._publish_intact(packet.intact)
+            self._publish(packet.stamp, packet.block)
+        if self.source.finished:
+            samples = self.source.samples
+            self.get_logger().info(f'end of the recording after {samples} samples')
+            self.timer.cancel()
+            self.health.set(self.health.level, 'end of the recording')
+
+    def _start_clock(self, n: int, now: int) -> None:
+        """The recording's clock starts at this tick, or once the subscribers are there."""
+        wanted = self.settings['start_after_subscribers']
+        wanted_intact = self.settings['start_after_intact_subscribers']
+        if (self.publisher.get_subscription_count() < wanted
+                or self.intact_publisher.get_subscription_count() < wanted_intact):
             return
-        # every packet whose last sample's time has come (packet k ends at sample k n + n - 1)
-        due = math.floor(((now - self.t0) * 1e-9 * self.clock_rate + 1) / n + 1e-9)
-        while self.sequence < due:
-            idx = self.source.indices(self.samples_sent, n)
-            if idx is None:
-                self.get_logger().info(f'end of the recording after {self.samples_sent} samples')
-                self.timer.cancel()
-                self.health.set(self.health.level, 'end of the recording')
-                return
-            first_stamp = self._sample_time(self.samples_sent)
-            if self.settings['publish_intact']:
-                self._publish_intact(self._sample_time(self.samples_sent + n - 1), idx[-1])
-            self._publish(first_stamp, self.source.emg[:, idx], self.source.sample_rate,
-                          self.source.is_envelope)
+        # the subscribers' side of the discovery may lag ours: give it SETTLE_NS
+        settle = SETTLE_NS if wanted + wanted_intact > 0 else 0
+        # the clock's phase is the timer's nominal tick time (not this tick's late start): the
+        # first packet's last sample is acquired at that tick
+        nominal = now + self.timer.time_until_next_call() - self.timer.timer_period_ns
+        self.source.start(nominal + settle - round((n - 1) * 1e9 / self.source.clock_rate))
 
-    def _sample_time(self, k: int) -> int:
-        """Acquisition time of sample ``k`` of the stream, ns."""
-        return self.t0 + round(k * 1e9 / self.clock_rate)
-
-    def _publish_intact(self, stamp: int, index: int) -> None:
-        torque = self.source.torque
+    def _publish_intact(self, intact: IntactSample) -> None:
         self.intact_publisher.publish(ankle_joint_state(
-            JointState, Header(stamp=ns_to_stamp(stamp)), float(self.source.angle[index]),
-            float(self.source.velocity[index]),
-            None if torque is None else float(torque[index])))
+            JointState, Header(stamp=ns_to_stamp(intact.stamp)), intact.angle, intact.velocity,
+            intact.torque))
 
     def on_inject_fault(self, msg: String) -> None:
         if self.injector is None:
-            rate = self.source.sample_rate if self.source is not None else self.lsl.sample_rate
-            self.injector = EmgFaultInjector(rate)
+            self.injector = EmgFaultInjector(self.source.sample_rate)
         try:
             started = self.injector.command(msg.data, self.get_clock().now().nanoseconds)
         except FaultCommandError as error:
@@ -227,24 +186,15 @@ class EmgAcquisitionNode(Node):
         self.get_logger().warn(f'injected EMG fault {started}')
         self.health.count('faults_injected')
 
-    def _publish(self, first_stamp: int, block: np.ndarray, sample_rate: float,
-                 is_envelope: bool) -> None:
+    def _publish(self, first_stamp: int, block: np.ndarray) -> None:
         packet = Packet(self.sequence, first_stamp, block)
         self.sequence += 1
-        self.samples_sent += block.shape[1]
         for out in (self.injector.apply(packet) if self.injector else [packet]):
             self.publisher.publish(emg_message(
                 EmgSamples, Header(stamp=ns_to_stamp(out.stamp), frame_id=self.settings['source']),
-                out.sequence, sample_rate, self.settings['channel_names'], out.block,
-                is_envelope))
+                out.sequence, self.source.sample_rate, self.settings['channel_names'], out.block,
+                self.source.is_envelope))
             self.health.count('packets')
-
-    # -- lsl -------------------------------------------------------------------------------
-    def on_lsl_tick(self) -> None:
-        n = self.settings['samples_per_packet']
-        now_ros = self.get_clock().now().nanoseconds
-        for first_stamp, block in self.lsl.packets(n, now_ros):
-            self._publish(first_stamp, block, self.lsl.sample_rate, False)
 
 
 def main(args=None) -> int:

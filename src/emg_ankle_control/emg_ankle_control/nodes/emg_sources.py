@@ -1,0 +1,175 @@
+"""The EMG sources of ``emg_acquisition_node``, behind one interface: :class:`EmgSource`.
+
+A source cuts its EMG into packets of ``n`` samples per channel (TA, GAS), each stamped with the
+acquisition time (ROS time, ns) of its first sample; the node polls :meth:`EmgSource.packets`
+every :meth:`EmgSource.poll_period` and publishes what it yields.
+
+- :class:`ArraySource`: a whole recording in memory (the synthetic subject, or a trial file)
+  replayed on a clock of its own: sample k is acquired at ``t0 + k / (sample_rate *
+  rate_factor)`` and a packet is yielded once its last sample's time has come (late polls catch
+  up, nothing is skipped). Each packet carries the intact-side ankle at its last sample. The
+  clock waits for :meth:`ArraySource.start`.
+- :class:`LslSource`: a Lab Streaming Layer inlet. Most research EMG systems (Delsys, Noraxon,
+  OpenBCI, ...) stream over LSL. The inlet resolves a stream by name (or by type when no name is
+  given), takes the TA and GAS channels by index and cuts what arrives into packets. LSL time
+  stamps are mapped to ROS time through the inlet's clock offset. Discovery scope comes from
+  liblsl's configuration (``LSLAPICFG``, ``config/lsl_api.cfg``): machine scope by default.
+"""
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from emg_ankle_control.model.msk import AngleVelocityEstimator
+from vsem_driver.runtime import NodeConfigurationError
+
+#: How often the node polls an LSL inlet, s.
+LSL_POLL_PERIOD_S = 0.002
+
+
+@dataclass(frozen=True)
+class IntactSample:
+    """The intact-side ankle at one sample: stamp ns; rad, rad/s, N*m (None: no torque)."""
+    stamp: int
+    angle: float
+    velocity: float
+    torque: float | None
+
+
+@dataclass(frozen=True)
+class EmgPacket:
+    """One packet: stamp (ns) of its first sample, samples (2, n), the intact ankle if known."""
+    stamp: int
+    block: np.ndarray
+    intact: IntactSample | None = None
+
+
+class EmgSource(abc.ABC):
+    """What ``emg_acquisition_node`` reads its EMG from (module docstring)."""
+
+    sample_rate: float    # Hz, of the recording
+    is_envelope: bool     # the samples are envelopes, not raw EMG
+    finished: bool = False   # no more packets will come
+
+    @abc.abstractmethod
+    def poll_period(self, n: int) -> float:
+        """How often (s) the node should ask for packets of ``n`` samples."""
+
+    @abc.abstractmethod
+    def packets(self, n: int, now: int) -> Iterator[EmgPacket]:
+        """Every packet of ``n`` samples complete at ``now`` (ROS time, ns) not yielded before."""
+
+
+class ArraySource(EmgSource):
+    """A whole recording in memory: raw EMG (or envelopes), angle, velocity and torque."""
+
+    def __init__(self, emg: np.ndarray, sample_rate: float, is_envelope: bool,
+                 angle: np.ndarray, torque: np.ndarray | None, loop: bool,
+                 rate_factor: float = 1.0):
+        self.emg = np.asarray(emg, dtype=float)
+        self.sample_rate = float(sample_rate)
+        self.is_envelope = is_envelope
+        self.angle = np.asarray(angle, dtype=float)
+        self.velocity = AngleVelocityEstimator(self.sample_rate).process(self.angle)
+        self.torque = None if torque is None else np.asarray(torque, dtype=float)
+        self.loop = loop
+        self.clock_rate = self.sample_rate * rate_factor
+        self.t0: int | None = None   # acquisition time of sample 0, ns (None: not started)
+        self.samples = 0             # samples yielded
+        self._packets = 0
+
+    @property
+    def length(self) -> int:
+        return self.emg.shape[1]
+
+    def indices(self, first: int, count: int) -> np.ndarray | None:
+        """Sample indices of samples ``first .. first+count-1`` of the stream, or None at the end."""
+        idx = np.arange(first, first + count)
+        if self.loop:
+            return idx % self.length
+        return idx if idx[-1] < self.length else None
+
+    def start(self, t0: int) -> None:
+        """Start the clock: sample 0 is acquired at ``t0`` (ns)."""
+        self.t0 = t0
+
+    def sample_time(self, k: int) -> int:
+        """Acquisition time of sample ``k`` of the stream, ns."""
+        return self.t0 + round(k * 1e9 / self.clock_rate)
+
+    def poll_period(self, n: int) -> float:
+        return n / self.clock_rate
+
+    def packets(self, n: int, now: int) -> Iterator[EmgPacket]:
+        if self.t0 is None or now < self.t0 or self.finished:
+            return
+        # every packet whose last sample's time has come (packet k ends at sample k n + n - 1)
+        due = math.floor(((now - self.t0) * 1e-9 * self.clock_rate + 1) / n + 1e-9)
+        while self._packets < due:
+            idx = self.indices(self.samples, n)
+            if idx is None:
+                self.finished = True
+                return
+            last = idx[-1]
+            intact = IntactSample(self.sample_time(self.samples + n - 1), float(self.angle[last]),
+                                  float(self.velocity[last]),
+                                  None if self.torque is None else float(self.torque[last]))
+            packet = EmgPacket(self.sample_time(self.samples), self.emg[:, idx], intact)
+            self.samples += n
+            self._packets += 1
+            yield packet
+
+
+class LslSource(EmgSource):
+    """A Lab Streaming Layer inlet (module docstring)."""
+
+    is_envelope = False
+
+    def __init__(self, stream_name: str, stream_type: str, channel_indices, resolve_timeout: float):
+        import pylsl
+        self._pylsl = pylsl
+        prop, value = ('name', stream_name) if stream_name else ('type', stream_type)
+        streams = pylsl.resolve_byprop(prop, value, timeout=resolve_timeout)
+        if not streams:
+            raise NodeConfigurationError(
+                f'no LSL stream with {prop} = {value!r} found within {resolve_timeout} s '
+                f'(LSL discovery scope: see LSLAPICFG)')
+        info = streams[0]
+        self.channel_indices = [int(i) for i in channel_indices]
+        if len(self.channel_indices) != 2 or not all(
+                0 <= i < info.channel_count() for i in self.channel_indices):
+            raise NodeConfigurationError(
+                f'lsl_channel_indices = {list(channel_indices)} must be 2 indices in '
+                f'[0, {info.channel_count() - 1}] of stream {info.name()!r}')
+        self.sample_rate = float(info.nominal_srate())
+        if not self.sample_rate > 0:
+            raise NodeConfigurationError(
+                f'LSL stream {info.name()!r} has an irregular rate; a fixed rate is needed')
+        self.inlet = pylsl.StreamInlet(info, max_buflen=10, recover=True)
+        self.inlet.open_stream(timeout=resolve_timeout)
+        self._offset = self.inlet.time_correction(timeout=resolve_timeout)
+        self._samples = np.empty((2, 0))
+        self._first_stamp = None  # LSL time (local clock) of the first buffered sample
+
+    def poll_period(self, n: int) -> float:
+        return LSL_POLL_PERIOD_S
+
+    def packets(self, n: int, now: int) -> Iterator[EmgPacket]:
+        """``now`` is the ROS time (ns) just read by the caller; the LSL clock is read first
+        thing, so the two readings are as close together as possible."""
+        # LSL local clock -> ROS time: the same instant now in both clocks.
+        lsl_to_ros = now * 1e-9 - self._pylsl.local_clock()
+        chunk, stamps = self.inlet.pull_chunk(timeout=0.0, max_samples=4096)
+        if stamps:
+            data = np.asarray(chunk, dtype=float)[:, self.channel_indices].T
+            if self._first_stamp is None:
+                self._first_stamp = stamps[0] + self._offset
+            self._samples = np.hstack([self._samples, data])
+        while self._samples.shape[1] >= n:
+            block, self._samples = self._samples[:, :n], self._samples[:, n:]
+            yield EmgPacket(round((self._first_stamp + lsl_to_ros) * 1e9), block)
+            self._first_stamp += n / self.sample_rate
