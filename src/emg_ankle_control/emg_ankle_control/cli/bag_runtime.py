@@ -15,6 +15,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 
 from emg_ankle_control.recordings.bagio import BagError
+from emg_ankle_control.topics import NS_PER_S
 
 
 def message_class(msgtype: str):
@@ -40,7 +41,7 @@ def stop_event() -> threading.Event:
 
 
 def _qos_time(duration) -> QosTime:
-    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    sec, nsec = divmod(duration.nanoseconds, NS_PER_S)
     return QosTime(min(sec, 0x7FFFFFFF), nsec if sec < 0x7FFFFFFF else 0xFFFFFFFF)
 
 

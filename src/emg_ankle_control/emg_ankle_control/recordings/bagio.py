@@ -44,6 +44,7 @@ KEY_TASK = 'emg_ankle.task'
 KEY_SYNTHETIC = 'emg_ankle.synthetic'
 KEY_PROVENANCE = 'emg_ankle.provenance'
 
+HEADER_TYPE = 'std_msgs/msg/Header'
 ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
 # Default start of the bags made by make_bags (2023-11-14T22:13:20Z): a fixed epoch keeps them
 # byte-for-byte reproducible.
@@ -80,7 +81,7 @@ def typestore() -> Typestore:
 def has_header(msgtype: str) -> bool:
     """Whether ``msgtype``'s first field is ``std_msgs/Header header`` (restampable)."""
     fields = typestore().fielddefs[msgtype][1]
-    return bool(fields) and fields[0][0] == 'header' and fields[0][1][1] == 'std_msgs/msg/Header'
+    return bool(fields) and fields[0][0] == 'header' and fields[0][1][1] == HEADER_TYPE
 
 
 def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
@@ -104,7 +105,7 @@ def cdr_stamp(data: bytes) -> int:
 def header(stamp: int, frame_id: str = ''):
     """A (rosbags) ``std_msgs/Header`` at ``stamp`` ns."""
     types = typestore().types
-    return types['std_msgs/msg/Header'](
+    return types[HEADER_TYPE](
         stamp=ns_to_stamp(stamp, types['builtin_interfaces/msg/Time']), frame_id=frame_id)
 
 
