@@ -15,10 +15,9 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from vsem_driver.interface import (  # noqa: F401 (the graph's names, imported from here)
-    ANKLE_JOINT, EVENT_QOS, NS_PER_S, STREAM_QOS, TOPIC_DIAGNOSTICS, TOPIC_EXTERNAL_TORQUE,
-    TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
-    TOPIC_TORQUE_COMMAND, AnkleSample, ankle_joint_state, ankle_sample, ns_to_stamp,
-    stamp_to_ns)
+    ANKLE_JOINT, EVENT_QOS, NS_PER_S, STREAM_QOS, TOPIC_DIAGNOSTICS, TOPIC_INTACT_JOINT_STATES,
+    TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND,
+    ankle_joint_state, ankle_sample, ns_to_stamp, stamp_to_ns)
 
 TOPIC_RAW_EMG = '/emg/raw'
 TOPIC_ACTIVATION = '/emg/activation'
