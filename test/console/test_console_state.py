@@ -6,7 +6,7 @@ import pytest
 
 from emg_ankle_control.console import plot, state
 from emg_ankle_control.console.recording import Recording, RecordingError
-from emg_ankle_control.emg_quality import QUALITY_TEXT
+from emg_ankle_control.model.emg_quality import QUALITY_TEXT
 from emg_ankle_control.nodes.msk_node import MskNode
 from vsem_driver.safety import SafetyLimits, SafetyLimitsError
 

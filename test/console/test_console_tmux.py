@@ -35,7 +35,7 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
 
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import parameters
 from rosgraph import CONFIG, ROOT, RosGraph, next_domain_id
 from vsem_harness import FrameRecorder

@@ -9,10 +9,10 @@ import numpy as np
 
 from emg_ankle_control.cli.evaluate import evaluate_trial
 from emg_ankle_control.evaluation.windows import TimeRange
-from emg_ankle_control import bagio
+from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import MuscleModel
 from emg_ankle_control.model.parameters import load_yaml
-from emg_ankle_control.trial_io import load_trial
+from emg_ankle_control.recordings.trial_io import load_trial
 from rosgraph import REAL_WALKING
 
 ROOT = Path(__file__).resolve().parents[2]

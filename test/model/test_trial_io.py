@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from emg_ankle_control import trial_io
-from emg_ankle_control.trial_io import TrialError
+from emg_ankle_control.recordings import trial_io
+from emg_ankle_control.recordings.trial_io import TrialError
 from rosgraph import REAL_WALKING, ROOT
 
 WALK = REAL_WALKING
@@ -141,7 +141,7 @@ def test_load_trial_dispatch_errors(tmp_path):
 def test_calibrate_reads_the_bundled_mvc_bag_as_closed_loop_calibrates_it(tmp_path, capsys):
     """``calibrate bags/mvc_calibration``: read_emg takes a bag's two channels as recorded, and
     the MVC values are those of ``model.emg.mvc_from_recording`` on the same samples."""
-    from emg_ankle_control import bagio
+    from emg_ankle_control.recordings import bagio
     from emg_ankle_control.cli import calibrate
     from emg_ankle_control.model.emg import mvc_from_recording
     from emg_ankle_control.model.parameters import MskParameters, load_yaml

@@ -29,7 +29,7 @@ from ..fitting.errors import FitError
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
 from ..model.parameters import FIT_PARAMETERS, MskParameters, load_yaml, write_yaml
-from ..trial_io import REQUIRED_FOR_TORQUE, load_trial
+from ..recordings.trial_io import REQUIRED_FOR_TORQUE, load_trial
 
 
 def parse_feasible_range(text: str) -> tuple[float, float]:

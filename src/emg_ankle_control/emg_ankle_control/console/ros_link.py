@@ -33,8 +33,10 @@ from std_msgs.msg import Float64
 
 from emg_ankle_control.console import state
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import (TOPIC_ACTIVATION, TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_STATE,
-                                      TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND)
+from emg_ankle_control.topics import (ACTIVATION_NODE, DRIVER_NODE, SERVICE_CALIBRATE_MVC,
+                                      SERVICE_SET_ENABLED, TOPIC_ACTIVATION, TOPIC_COMMAND_LATENCY,
+                                      TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG,
+                                      TOPIC_TORQUE_COMMAND, driver_name, full_name)
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation, ProsthesisState
 from emg_ankle_msgs.srv import CalibrateMvc, SetEnabled
 from vsem_driver.runtime import make_executor
@@ -46,10 +48,10 @@ DECODE_EVERY = 10
 ANSWER_TIMEOUT_S = 30.0   # a node that just ended a long callback (calibrate_mvc) can be slow
 MONITOR_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                          history=HistoryPolicy.KEEP_LAST)
-DRIVER = 'vsem_driver_node'
-SET_ENABLED = f'/{DRIVER}/set_enabled'
-CALIBRATE = '/activation_node/calibrate_mvc'
-COMMAND_LATENCY = f'/{DRIVER}/command_latency'
+DRIVER = DRIVER_NODE
+SET_ENABLED = driver_name(SERVICE_SET_ENABLED)
+CALIBRATE = full_name(ACTIVATION_NODE, SERVICE_CALIBRATE_MVC)
+COMMAND_LATENCY = driver_name(TOPIC_COMMAND_LATENCY)
 LIMIT_PARAMETERS = ('safety.min_ankle_angle', 'safety.max_ankle_angle', 'safety.soft_limit_margin')
 MVC_PARAMETERS = ('emg.mvc_dorsiflexor', 'emg.mvc_plantarflexor')
 RATE_TOPICS = (TOPIC_RAW_EMG, TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE)
@@ -194,7 +196,7 @@ class RosLink:
         self._set_enabled = node.create_client(SetEnabled, SET_ENABLED)
         self._calibrate = node.create_client(CalibrateMvc, CALIBRATE)
         self._parameters = {name: AsyncParameterClient(node, name)
-                            for name in ('activation_node', 'msk_node', DRIVER)}
+                            for name in (ACTIVATION_NODE, 'msk_node', DRIVER)}
 
     def _run(self) -> None:
         next_nodes = 0.0

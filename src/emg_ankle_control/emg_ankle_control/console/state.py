@@ -22,7 +22,7 @@ import dataclasses
 import enum
 import math
 
-from emg_ankle_control.emg_quality import QUALITY_TEXT
+from emg_ankle_control.model.emg_quality import QUALITY_TEXT
 from emg_ankle_control.topics import DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL
 
 # The nodes of the control graph, in the order of the data path.
@@ -162,7 +162,7 @@ def emg_quality(message: str) -> dict[str, list[str]]:
 
     The node names each current problem as ``'<text>: <channel>'`` joined by ``'; '``
     (``activation_node._report_quality``, texts
-    :data:`~emg_ankle_control.emg_quality.QUALITY_TEXT`);
+    :data:`~emg_ankle_control.model.emg_quality.QUALITY_TEXT`);
     a channel without one is ``[]`` (good).
     """
     found: dict[str, list[str]] = {channel: [] for channel in EMG_CHANNELS}
