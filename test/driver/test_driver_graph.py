@@ -70,10 +70,14 @@ def assert_safe_state_within_watchdog(vsem, t_fault: float, fault_bit: int) -> N
 
 
 def test_closed_loop_torque_profile(vsem_factory):
-    # a 1 s watchdog: a stall of this test process's command stream (200 ms seen in a run) is
-    # not a stream stall here; frame-by-frame tracking is what this test is about
+    # 1 s timeouts: a stall of this test process's command stream (200 ms seen in a run) or of
+    # the simulator's state frames on a loaded machine is not a stream stall here; frame-by-frame
+    # tracking is what this test is about (the timeouts have their own tests)
     vsem = vsem_factory(driver_args=('-p', 'safety.command_timeout:=1.0',
-                                     '-p', 'safety.ride_through_max_stall:=2.0'))
+                                     '-p', 'safety.state_timeout:=1.0',
+                                     '-p', 'safety.device_heartbeat_timeout:=1.0',
+                                     '-p', 'safety.ride_through_max_stall:=2.0'),
+                        sim_args=('-p', 'host_heartbeat_timeout:=1.0'))
     # N*m, Hz: the angle stays within the range of motion; well below the joint's resonance
     amplitude, frequency = 8.0, 0.5
 
