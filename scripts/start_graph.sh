@@ -176,6 +176,14 @@ while true; do
   for name in "${ORDER[@]}"; do
     if ! kill -0 "${PIDS[$name]}" 2>/dev/null; then
       wait "${PIDS[$name]}"; status=$?
+      if [ $status -eq 0 ]; then
+        # a node ends with status 0 only when told to stop: Ctrl-C in a terminal reaches the
+        # whole process group, and bash may take the node's exit before its own SIGINT (then
+        # the trap never runs); that is a stop request, not a failure
+        echo "start_graph.sh: $name stopped on request: stopping the graph"
+        stop_all
+        exit 0
+      fi
       echo "start_graph.sh: $name stopped (exit status $status): stopping the graph (log: $LOG_DIR/$name.log)" >&2
       stop_all
       exit 1

@@ -201,6 +201,10 @@ def test_refused_command_is_never_sent(vsem_factory, key_file, attack):
     vsem.command_key = key
     _enabled_stream(vsem)
     vsem.stop_stream()
+    # 50 ms without commands (far inside the watchdog): the rate limit (2000 N*m/s) then lets
+    # the step from GOOD_TORQUE to BAD_TORQUE through in one frame; a replay seed published 1 ms
+    # after the last stream command went out rate-limited on a fast machine, never at BAD_TORQUE
+    vsem.spin(0.05)
     now = vsem.node.get_clock().now().nanoseconds
     sequence = 10**6   # above the stream's
     if attack == 'replayed':   # a valid command, then the same message again
