@@ -231,32 +231,34 @@ def test_disarm_arm_and_clear_act_on_the_can_bus(session):
     assert session.spin_until(lambda: session.recorder.latest() > t_seen + 0.5)
     assert {f.torque for f in session.frames(proto.TorqueCommand, t_seen)} == {0.0}
 
-    t_arm = time.monotonic()
-    session.keys('one', 'a')
-    session.wait_screen('one', r'ARM the prosthesis\?')
-    session.keys('one', 'y')
-    assert session.spin_until(lambda: proto.EnableCommand(True) in session.frames(
-        proto.EnableCommand, t_arm)), session.evidence()
-    session.wait_screen('one', r'arm: done')
-    session.wait_screen('one', r'ARMED\s+motor enabled: True')
+    _confirmed_enable(session, 'a', r'ARM the prosthesis\?', r'arm: done')
 
     # a device fault: clearing is refused while the device reports it, then clears
     assert session.spin_until(lambda: session.inject.get_subscription_count() > 0)
     session.inject.publish(String(data='fault_bits:1'))
     session.wait_screen('one', r'device faults: overcurrent')
-    session.keys('one', 'c')
-    session.wait_screen('one', r'Clear the latched fault')
-    session.keys('one', 'y')
+    _confirmed(session, 'c', r'Clear the latched fault')
     session.wait_screen('one', r'clear fault: REFUSED: \S')
     session.inject.publish(String(data='clear'))
     session.wait_screen('one', r'device faults: none')
-    t_clear = time.monotonic()
-    session.keys('one', 'c')
-    session.wait_screen('one', r'Clear the latched fault')
+    _confirmed_enable(session, 'c', r'Clear the latched fault', r'clear fault: done')
+
+
+def _confirmed(session, key: str, prompt: str) -> None:
+    """Press ``key`` on console one, wait for its confirmation prompt, confirm with y."""
+    session.keys('one', key)
+    session.wait_screen('one', prompt)
     session.keys('one', 'y')
+
+
+def _confirmed_enable(session, key: str, prompt: str, done: str) -> None:
+    """A confirmed action that must enable the motor: an enable frame on the bus after the key,
+    the console's ``done`` line, and the screen saying ARMED."""
+    t_key = time.monotonic()
+    _confirmed(session, key, prompt)
     assert session.spin_until(lambda: proto.EnableCommand(True) in session.frames(
-        proto.EnableCommand, t_clear)), session.evidence()
-    session.wait_screen('one', r'clear fault: done')
+        proto.EnableCommand, t_key)), session.evidence()
+    session.wait_screen('one', done)
     session.wait_screen('one', r'ARMED\s+motor enabled: True')
 
 

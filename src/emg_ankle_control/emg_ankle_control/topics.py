@@ -26,6 +26,8 @@ TOPIC_ACTIVATION = '/emg/activation'
 TOPIC_MSK_STATE = '/msk/state'
 TOPIC_INTACT_GRF = '/intact/grf'
 ACTIVATION_NODE = 'activation_node'
+#: The control nodes of the graph, in the order of the data path.
+GRAPH_NODES = ('emg_acquisition_node', ACTIVATION_NODE, 'msk_node', DRIVER_NODE)
 # private name of the activation node (``~/``: under the node's name)
 SERVICE_CALIBRATE_MVC = '~/calibrate_mvc'
 

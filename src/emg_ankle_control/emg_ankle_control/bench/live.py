@@ -41,12 +41,11 @@ import psutil
 import yaml
 
 from .. import dds, resources
-from ..topics import STREAM_QOS, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, stamp_to_ns
+from ..topics import GRAPH_NODES, STREAM_QOS, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, stamp_to_ns
 from vsem_driver.interface import TOPIC_COMMAND_LATENCY, driver_name
 from .figures import Figure
 
-#: The graph's control processes (the CPU target counts these) and the simulated hardware.
-GRAPH_NODES = ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node')
+#: The simulated hardware (the CPU target counts the control processes, GRAPH_NODES, apart).
 HARDWARE = ('vsem_sim_node', 'can_loopback_server')
 RELAY_STAGES = ('source', 'activation', 'msk', 'sink')
 #: Simulator settings of the benchmark: the prosthesis follows the intact ankle

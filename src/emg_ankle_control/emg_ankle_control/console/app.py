@@ -31,6 +31,7 @@ from textual.widgets import Footer, Input, ProgressBar, Static
 from emg_ankle_control.console import plot, state
 from emg_ankle_control.console.recording import Recording, RecordingError
 from emg_ankle_control.console.ros_link import RATE_TOPICS, RosLink, View
+from emg_ankle_control.topics import EMG_CHANNELS
 
 REFRESH_S = 0.1
 PLOT_HEIGHT = 9
@@ -308,7 +309,7 @@ def device_text(view: View) -> str:
 
 def emg_text(view: View) -> str:
     lines = []
-    for channel in state.EMG_CHANNELS:
+    for channel in EMG_CHANNELS:
         problems = view.quality.get(channel, [])
         quality = '[b red]' + ', '.join(problems) + '[/]' if problems else '[green]ok[/]'
         activation = view.activation.get(channel, 0.0)

@@ -33,10 +33,11 @@ from std_msgs.msg import Float64
 
 from emg_ankle_control.console import state
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import (ACTIVATION_NODE, DRIVER_NODE, SERVICE_CALIBRATE_MVC,
-                                      SERVICE_SET_ENABLED, TOPIC_ACTIVATION, TOPIC_COMMAND_LATENCY,
-                                      TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG,
-                                      TOPIC_TORQUE_COMMAND, driver_name, full_name)
+from emg_ankle_control.topics import (ACTIVATION_NODE, DRIVER_NODE, EMG_CHANNELS, GRAPH_NODES,
+                                      SERVICE_CALIBRATE_MVC, SERVICE_SET_ENABLED,
+                                      TOPIC_ACTIVATION, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
+                                      TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND,
+                                      driver_name, full_name)
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation, ProsthesisState
 from emg_ankle_msgs.srv import CalibrateMvc, SetEnabled
 from vsem_driver.runtime import make_executor
@@ -48,7 +49,6 @@ DECODE_EVERY = 10
 ANSWER_TIMEOUT_S = 30.0   # a node that just ended a long callback (calibrate_mvc) can be slow
 MONITOR_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                          history=HistoryPolicy.KEEP_LAST)
-DRIVER = DRIVER_NODE
 SET_ENABLED = driver_name(SERVICE_SET_ENABLED)
 CALIBRATE = full_name(ACTIVATION_NODE, SERVICE_CALIBRATE_MVC)
 COMMAND_LATENCY = driver_name(TOPIC_COMMAND_LATENCY)
@@ -101,8 +101,8 @@ class RosLink:
         self.traces = {name: state.Trace(window) for name in ('model', 'device', 'angle')}
         self.latency = state.Trace(1.0)
         self.command_latency = state.Trace(1.0)
-        self.activation = {channel: 0.0 for channel in state.EMG_CHANNELS}
-        self.quality = {channel: [] for channel in state.EMG_CHANNELS}
+        self.activation = {channel: 0.0 for channel in EMG_CHANNELS}
+        self.quality = {channel: [] for channel in EMG_CHANNELS}
         self.activation_status = ''
         self.prosthesis: ProsthesisState | None = None
         self.driver: state.DriverStatus | None = None
@@ -161,7 +161,7 @@ class RosLink:
             return View(
                 now=now, graph=self.graph.status(now), lost=self.graph.lost(now),
                 presence=self.graph.presence(),
-                other_nodes=sorted(self.graph.nodes - set(state.GRAPH_NODES)),
+                other_nodes=sorted(self.graph.nodes - set(GRAPH_NODES)),
                 rates={topic: meter.rate(now) for topic, meter in self.rates.items()},
                 latency=self.latency.latest(), command_latency=self.command_latency.latest(),
                 activation=dict(self.activation),
@@ -196,7 +196,7 @@ class RosLink:
         self._set_enabled = node.create_client(SetEnabled, SET_ENABLED)
         self._calibrate = node.create_client(CalibrateMvc, CALIBRATE)
         self._parameters = {name: AsyncParameterClient(node, name)
-                            for name in (ACTIVATION_NODE, 'msk_node', DRIVER)}
+                            for name in (ACTIVATION_NODE, 'msk_node', DRIVER_NODE)}
 
     def _run(self) -> None:
         next_nodes = 0.0
@@ -228,8 +228,8 @@ class RosLink:
             self.graph.message(now)
             if isinstance(message, MuscleActivation):
                 self.activation = {
-                    state.EMG_CHANNELS[0]: message.activation_dorsiflexor[-1],
-                    state.EMG_CHANNELS[1]: message.activation_plantarflexor[-1]}
+                    EMG_CHANNELS[0]: message.activation_dorsiflexor[-1],
+                    EMG_CHANNELS[1]: message.activation_plantarflexor[-1]}
             elif isinstance(message, AnkleTorque):
                 self.traces['model'].add(now, message.torque)
                 latency = (self._node.get_clock().now().nanoseconds
@@ -244,7 +244,7 @@ class RosLink:
         with self._lock:
             for status in array.status:
                 values = {kv.key: kv.value for kv in status.values}
-                if status.name.startswith(DRIVER):
+                if status.name.startswith(DRIVER_NODE):
                     self.driver = state.driver_status(status.level, status.message, values)
                 elif status.name == 'activation_node':
                     self.activation_status = status.message
@@ -258,12 +258,12 @@ class RosLink:
         names = {name for name, _ in self._node.get_node_names_and_namespaces()}
         with self._lock:
             self.graph.saw_nodes(names - {self._node.get_name()})
-            driver_up = DRIVER in names
+            driver_up = DRIVER_NODE in names
             if not driver_up:
                 self.limits, self._limits_asked = None, False
         if driver_up and not self._limits_asked:
             self._limits_asked = True
-            self._call_parameters(DRIVER, list(LIMIT_PARAMETERS), self._got_limits)
+            self._call_parameters(DRIVER_NODE, list(LIMIT_PARAMETERS), self._got_limits)
 
     def _got_limits(self, response) -> None:
         values = [p.double_value for p in response.values]
@@ -294,7 +294,7 @@ class RosLink:
         client = self._parameters[node]
         if client.services_are_ready():
             self._wait(client.get_parameters(names), handler, what=f'{node} parameters')
-        elif node == DRIVER:
+        elif node == DRIVER_NODE:
             self._limits_asked = False
 
     # -- actions -----------------------------------------------------------------------------

@@ -23,13 +23,10 @@ import enum
 import math
 
 from emg_ankle_control.model.emg_quality import QUALITY_TEXT
-from emg_ankle_control.topics import DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL
+from emg_ankle_control.topics import EMG_CHANNELS, GRAPH_NODES
 
-# The nodes of the control graph, in the order of the data path.
-GRAPH_NODES = ('emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node')
 # No message on any topic of the loop for this long: the graph is shown as lost.
 LOST_AFTER_S = 1.0
-EMG_CHANNELS = (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL)
 
 
 class RateMeter:
