@@ -15,6 +15,8 @@ import threading
 import time
 from pathlib import Path
 
+import can
+
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -80,6 +82,11 @@ class FrameRecorder:
     def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
         return [(t, f) for t, f in self.decoded(since) if isinstance(f, frame_type)]
 
+    def error_frame_times(self) -> list[float]:
+        """Bus times of the CAN error frames received."""
+        with self._lock:
+            return [t for t, message in self.frames if message.is_error_frame]
+
     def close(self) -> None:
         self._reader.stop()
         self.bus.shutdown()
@@ -122,6 +129,7 @@ class Vsem:
         self._next_command = 0.0
         self._sequence = 0
         self.command_key: bytes | None = None   # set: commands are signed (command_auth)
+        self._injector = None   # the bus client of send_error_frame, opened on first use
 
     # -- readiness -------------------------------------------------------------------------
     def wait_ready(self, timeout: float = 20.0) -> None:
@@ -231,6 +239,24 @@ class Vsem:
         self.fault_pub.publish(String(data=text))
         return t
 
+    def send_error_frame(self, error_class: int, timeout: float = 10.0) -> float:
+        """Put a CAN error frame of ``error_class`` (SocketCAN, e.g. 0x40 bus-off) on the bus from
+        a client of its own; returns its bus time (the fault's onset), once the recorder has it.
+
+        The onset is the server's stamp, not a clock reading of this test process before the
+        send: a busy test process can take hundreds of ms to get the frame out (a CI run once
+        measured 479 ms from such a reading), which is no reaction time of the driver.
+        """
+        if self._injector is None:
+            self._injector = open_bus('remote', self.url)
+        before = len(self.recorder.error_frame_times())
+        t_send = time.monotonic()
+        self._injector.send(can.Message(arbitration_id=error_class, is_error_frame=True,
+                                        is_extended_id=False, data=bytes(8)))
+        assert self.spin_until(lambda: len(self.recorder.error_frame_times()) > before,
+                               timeout), self.evidence(t_send)
+        return self.recorder.error_frame_times()[before]
+
     def silence(self, timeout: float = 10.0) -> float:
         """Inject ``silence``; returns the bus time of the last device frame (the fault's onset).
 
@@ -276,4 +302,6 @@ class Vsem:
 
     def close(self) -> None:
         self.stop_stream()
+        if self._injector is not None:
+            self._injector.shutdown()
         self.recorder.close()

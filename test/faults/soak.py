@@ -29,7 +29,6 @@ from pathlib import Path
 TEST_DIR = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(TEST_DIR), str(TEST_DIR / 'faults')]
 
-import can  # noqa: E402
 import psutil  # noqa: E402
 from emg_ankle_msgs.msg import AnkleTorque  # noqa: E402
 from fault_loop import (LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM, WATCHDOG,  # noqa: E402
@@ -112,9 +111,7 @@ class Soak:
             onset = self._first(t_start, lambda f: isinstance(f, proto.DeviceStatus)
                                 and f.fault_bits)
         elif kind == 'bus_off':
-            onset = time.monotonic()
-            vsem.recorder.bus.send(can.Message(arbitration_id=0x40, is_error_frame=True,
-                                               is_extended_id=False, data=bytes(8)))
+            onset = vsem.send_error_frame(0x40)
         elif kind == 'intruder':
             self._intruders += 1
             node = self.graph.node(f'soak_intruder_{self._intruders}')

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import time
 
-import can
 import pytest
 from emg_ankle_msgs.msg import AnkleTorque
 from fault_loop import DRIVER_STATUS, LIMITS, SCHEDULING, TICK, WATCHDOG, record_time
@@ -38,7 +37,8 @@ def running(shared_loop):
 def _assert_safe_within(loop, t_onset: float, fault_bit: int, words: str, case: str,
                         bound: float = WATCHDOG + SCHEDULING) -> float:
     t_safe = loop.safe_state_after(t_onset)
-    assert t_safe - t_onset <= bound, f'safe state {1e3 * (t_safe - t_onset):.0f} ms after'
+    assert t_safe - t_onset <= bound, (f'safe state {1e3 * (t_safe - t_onset):.0f} ms after; '
+                                       f'{loop.host_stalls(t_onset, t_safe)}')
     record_time(case, t_safe - t_onset, bound)
     assert loop.vsem.spin_until(
         lambda: loop.vsem.last_state().driver_fault_bits & fault_bit, 2.0), \
@@ -105,11 +105,9 @@ def test_device_switches_its_motor_off(shared_loop, repeat):
 def test_bus_off_error_frame(shared_loop, repeat):
     """A CAN controller reports bus-off (SocketCAN error frame class 0x40) on the bus."""
     loop, vsem = shared_loop, shared_loop.vsem
-    t_fault = time.monotonic()
-    vsem.recorder.bus.send(can.Message(arbitration_id=0x40, is_error_frame=True,
-                                       is_extended_id=False, data=bytes(8)))
+    t_fault = vsem.send_error_frame(0x40)
     _assert_safe_within(loop, t_fault, interface.FAULT_CAN, 'bus-off',
-                        'bus-off error frame (from its sending)')
+                        'bus-off error frame (from its bus time)')
     loop.recover()
 
 

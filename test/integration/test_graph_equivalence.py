@@ -70,10 +70,14 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
                     '-p', 'start_after_subscribers:=2', '-p', 'start_after_intact_subscribers:=1',
                     '-p', 'samples_per_packet:=1',
                     *extra_acquisition)
-    done = ros_graph.spin_until(lambda: len(received['torque']) >= expected, timeout=60.0,
-                                check=('msk_node', 'activation_node'))
+    # every stream is awaited, not only the last link: a reliable stream whose datagram was lost
+    # under load delivers the rest after the writer's repair, which can come after the torque
+    # commands downstream of it (a CI run once had all 2000 torques and 1690 raw messages)
+    done = ros_graph.spin_until(lambda: all(len(m) >= expected for m in received.values()),
+                                timeout=60.0, check=('msk_node', 'activation_node'))
     ros_graph.spin_for(0.5)
-    assert done, (f'{len(received["torque"])} of {expected} torque commands arrived\n'
+    assert done, (f'of {expected} messages arrived: '
+                  f'{ {topic: len(m) for topic, m in received.items()} }\n'
                   f'{ros_graph.log("msk_node")[-2000:]}')
     return received
 
