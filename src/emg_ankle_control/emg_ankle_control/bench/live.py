@@ -72,6 +72,9 @@ BENCH_TIMEOUTS = {'vsem_driver_node:command_publisher_grace': '5.0',
                   'vsem_sim_node:host_heartbeat_timeout': '1.0'}
 WARMUP_S = 3.0
 DRAIN_S = 2.0
+#: s the measurement waits at most, after its window, for the graph to catch up with it (a
+#: command stamped after the window's end); the graph lags seconds behind on a loaded machine
+CATCH_UP_TIMEOUT_S = 60.0
 START_TIMEOUT_S = 45.0
 #: ROS domain of the benchmark (the tests use 1-100, scripts/demo.sh 101); EMG_ANKLE_BENCH_DOMAIN
 #: overrides it.
@@ -310,7 +313,11 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
         if probe.node.count_publishers(topic) > 1:
             problems.append(f'{probe.node.count_publishers(topic)} publishers on {topic}: another '
                             f'graph shares the ROS domain, the run is not valid')
-    # let the messages of the window's last packets arrive (the probe may lag on a busy CPU)
+    # let the messages of the window's last packets arrive: the graph and the probe may lag the
+    # stamps by seconds on a busy CPU, so the wait follows the command stream past the window
+    if not probe.spin(CATCH_UP_TIMEOUT_S, alive=alive,
+                      until=lambda: recording.command and recording.command[-1][1] >= end):
+        problems.append(f'no command stamped after the window within {CATCH_UP_TIMEOUT_S:g} s')
     probe.spin(DRAIN_S, alive=alive)
     # Stamp window on the packet grid; a frame belongs to it when stamp = receipt - latency
     # (slightly after the stamp: the latency message travels after the frame is written).
