@@ -550,41 +550,65 @@ def test_soft_limit_removes_the_push_and_pushes_back(limit, outward):
     assert outward * moving < outward * at_rest
 
 
-def _free_foot_push(push: float, seconds: float = 4.0) -> tuple[float, int]:
+def _free_foot_push(push: float, seconds: float = 4.0,
+                    round_trip: float = 0.002) -> tuple[float, int]:
     """The simulated free foot (no person) under a command ramped to ``push`` N*m in 1 s and
-    held, through the supervisor: state frames at 500 Hz, commands at 100 Hz, frames delayed
-    2 ms. Returns the angle farthest toward the push and the latched faults."""
+    held, through the supervisor: state frames at 500 Hz, commands at 100 Hz, every frame
+    delayed half of ``round_trip`` (s) each way. Returns the angle farthest toward the push and
+    the latched faults."""
     from vsem_driver.sim_model import SimParameters, SimulatedVsem
     supervisor = enabled_supervisor()
     sim = SimulatedVsem(SimParameters())
-    step = sim.parameters.step
-    pending, reference, enabled, farthest = [], 0.0, False, 0.0
+    step, delay = sim.parameters.step, round_trip / 2
+    states, pending, reference, enabled, farthest = [], [], 0.0, False, 0.0
     for k in range(1, int(seconds / step)):
         t = k * step
         sim.step(reference, enabled)
         if k % 4 == 0:
             measured = sim.measure()
+            states.append((t + delay, measured.angle, measured.velocity))
+        while states and states[0][0] <= t:
+            _, angle, velocity = states.pop(0)
             supervisor.on_device_heartbeat(t)
-            output = supervisor.on_device_state(t, measured.angle, measured.velocity)
+            output = supervisor.on_device_state(t, angle, velocity)
             if output.torque_frame or not output.enable:
-                pending.append((t + 0.002, output.torque_to_send, output.enable))
+                pending.append((t + delay, output.torque_to_send, output.enable))
         if k % 20 == 0:
             output = supervisor.on_command(t, push * min(t, 1.0), age=0.005)
-            pending.append((t + 0.002, output.torque_to_send, output.enable))
+            pending.append((t + delay, output.torque_to_send, output.enable))
         while pending and pending[0][0] <= t:
             _, reference, enabled = pending.pop(0)
         farthest = max(farthest, sim.angle) if push > 0 else min(farthest, sim.angle)
     return farthest, supervisor.faults
 
 
+def _held_in_the_wall(push: float, farthest: float) -> bool:
+    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
+    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
+    return abs(wall) < abs(farthest) < abs(limit)
+
+
 @pytest.mark.parametrize('push', [20.0, -20.0, 30.0, -30.0])
 def test_soft_limit_holds_a_push_on_the_simulated_free_foot(push):
     """Statically the free foot (40 N*m/rad) would go to push / 40 = 0.5-0.75 rad: beyond the
-    range of motion. The wall stops it inside."""
+    range of motion. The wall stops it inside (loop round trip 2 ms)."""
     farthest, faults = _free_foot_push(push)
-    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
-    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
-    assert abs(wall) < abs(farthest) < abs(limit) and faults == 0, farthest
+    assert _held_in_the_wall(push, farthest) and faults == 0, farthest
+
+
+@pytest.mark.parametrize('push', [20.0, -20.0])
+def test_soft_limit_holds_20_nm_with_a_15_ms_loop_round_trip(push):
+    """The loop delay the wall tolerates (docs/safety.md): a 20 N*m push, 15 ms from a state
+    frame's sampling to the torque frame that answers it acting."""
+    farthest, faults = _free_foot_push(push, round_trip=0.015)
+    assert _held_in_the_wall(push, farthest) and faults == 0, farthest
+
+
+def test_beyond_the_loop_delay_the_wall_tolerates_the_hard_limit_latches():
+    """20 ms round trip: the wall oscillates and the foot crosses the upper limit; the hard range
+    of motion latches (the safe state follows)."""
+    farthest, faults = _free_foot_push(20.0, round_trip=0.020)
+    assert farthest > LIMITS.max_ankle_angle and faults & interface.FAULT_RANGE_OF_MOTION
 
 
 def test_a_push_beyond_what_the_wall_holds_latches_the_hard_limit():

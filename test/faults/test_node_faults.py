@@ -41,8 +41,10 @@ def test_controller_node_killed_watchdog_safe_state(loop, victim, repeat):
     vsem = loop.vsem
     assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits, 2.0)
     faults = vsem.last_state().driver_fault_bits
+    # (FAULT_MOTOR_OFF: the device's own host-heartbeat timeout after a stall of the driver, seen
+    # in a fresh-clone run 44 ms after the last command frame)
     assert faults & (interface.FAULT_WATCHDOG | interface.FAULT_STALE_STATE
-                     | interface.FAULT_HEARTBEAT)
+                     | interface.FAULT_HEARTBEAT | interface.FAULT_MOTOR_OFF)
     loop.wait_diagnosed(DRIVER_STATUS, interface.describe_faults(faults).split('|')[0], t_kill)
     assert vsem.last_state().safe_state
     loop.assert_held_safe(t_safe)        # the others keep running meanwhile (checked)
