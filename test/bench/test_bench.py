@@ -1,4 +1,6 @@
-"""Smoke test of the benchmark harness: every figure is computed and the JSON has the schema.
+"""Smoke test of the benchmarks: every figure is computed and the JSON has the schema; the two
+process benchmarks of this folder (``bench_driver.py``, ``bench_transport.py``) run and print
+their figures.
 
 Short runs (a small slice of the trials, live runs of a few seconds); no timing assertions.
 """
@@ -6,6 +8,10 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -106,3 +112,35 @@ def test_transport_stall_benchmark_measures_both_transports(monkeypatch):
     for (run,) in results.values():
         assert run['publishes'] > 500 and run['subscriber_stops'] >= 1
         assert 0 < run['p999_ms'] <= run['max_ms']
+
+
+def _run_script(name: str, *args: str) -> str:
+    script = Path(__file__).resolve().parent / name
+    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return done.stdout
+
+
+@pytest.mark.timeout(150)
+def test_driver_path_benchmark_prints_its_figures():
+    """bench_driver.py (docs/benchmarks.md): every command of the stream reaches a torque frame
+    and both latencies are measured."""
+    out = _run_script('bench_driver.py', '--seconds', '2', '--rate', '200')
+    published, frames = map(int, re.search(
+        r'commands published after the enable frame (\d+), torque frames (\d+)', out).groups())
+    assert published > 0 and frames > 0, out
+    for path in ('command -> torque frame', 'state frame -> /prosthesis/state'):
+        assert re.search(rf'{re.escape(path)}: n=[1-9]\d*', out), out
+
+
+@pytest.mark.timeout(150)
+def test_loopback_transport_benchmark_prints_its_figures():
+    """bench_transport.py (docs/vsem_protocol.md): each client receives the other's frames and
+    the recorder both streams, with latencies."""
+    out = _run_script('bench_transport.py', '--seconds', '2')
+    rows = re.findall(r'(client 0x\w+|recorder) <- (0x\w+): (\d+)/(\d+) frames', out)
+    assert {(who, source) for who, source, _, _ in rows} == {
+        ('client 0x110', '0x020'), ('client 0x020', '0x110'),
+        ('recorder', '0x020'), ('recorder', '0x110')}, out
+    assert all(int(received) > 0 and int(sent) > 0 for _, _, received, sent in rows), out

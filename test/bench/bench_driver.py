@@ -9,7 +9,7 @@ EMG sample per packet) and records, from this process:
   arrival of the ProsthesisState carrying the same angle and velocity;
 - CPU use of each process (psutil), commands published vs torque frames seen.
 
-    source scripts/env.sh && python test/driver/bench_driver.py --seconds 10 --rate 1000
+    source scripts/env.sh && python test/bench/bench_driver.py --seconds 10 --rate 1000
 """
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ frames, and a recorder that only receives (the test's third-party view). Each fr
 the one-way latency on the same clock. Prints p50 / p99 / max latency, frames lost and frames out
 of order for every receiving client.
 
-    source scripts/env.sh && python test/driver/bench_transport.py --seconds 10
+    source scripts/env.sh && python test/bench/bench_transport.py --seconds 10
 """
 from __future__ import annotations
 
@@ -21,8 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
-SERVER = ROOT / 'install' / 'vsem_driver' / 'lib' / 'vsem_driver' / 'can_loopback_server'
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rosgraph import INSTALL  # noqa: E402
+
+SERVER = INSTALL / 'vsem_driver' / 'lib' / 'vsem_driver' / 'can_loopback_server'
 PAYLOAD = struct.Struct('<HQ')  # sequence, monotonic microseconds (6 significant bytes)
 
 
