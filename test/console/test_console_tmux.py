@@ -322,7 +322,7 @@ def test_calibration_writes_the_values_it_showed(session):
     session.wait_screen('one', r'DISARMED')   # the calibration disarmed first
     ta = session.wait_screen('one', MVC_FOUND.format('tibialis anterior'), timeout=180.0)[1]
     gas = session.wait_screen('one', MVC_FOUND.format('gastrocnemius'))[1]
-    session.wait_screen('one', r'previous MVC values restored until confirmed')
+    session.wait_screen('one', r'not applied \(measure_only\)')
     # shown, not yet written nor applied
     assert parameters.load_yaml(session.params) == before
     assert _parameter(session, 'activation_node', 'emg.mvc_dorsiflexor') == \

@@ -85,15 +85,16 @@ def _start(ros_graph, *overrides: str):
     ros_graph.start('emg_ankle_control', 'activation_node', *args)
 
 
-def _calibrate(probe: Probe, raw: np.ndarray, rate: float,
-               duration: float) -> CalibrateMvc.Response:
+def _calibrate(probe: Probe, raw: np.ndarray, rate: float, duration: float,
+               measure_only: bool = False) -> CalibrateMvc.Response:
     """Call calibrate_mvc and, once its collection subscribes, publish ``raw`` (2, n) in packets.
 
     The collection does not depend on packet timing, so the packets go out faster than real
     time (500 samples each, every 10 ms): a 39 s recording takes about 1 s of the ``duration``.
     """
     future = probe.call(CalibrateMvc, '/activation_node/calibrate_mvc',
-                        CalibrateMvc.Request(duration=duration, write_yaml=True))
+                        CalibrateMvc.Request(duration=duration, write_yaml=not measure_only,
+                                             measure_only=measure_only))
     assert probe.graph.spin_until(lambda: probe.publisher.get_subscription_count() >= 2,
                                   timeout=duration / 2), 'the calibration did not subscribe'
     probe.graph.spin_for(0.5)
@@ -122,11 +123,24 @@ def test_mvc_calibration_service(ros_graph, tmp_path):
     assert 'tibialis_anterior: 2 clear peaks' in refused.message and 'need 3' in refused.message
     assert parameter_file.read_text() == original
 
+    # measure only: the values come back, the node keeps its own and nothing is written
+    params = parameters.load_yaml(PARAMS)
+    expected = mvc_from_recording(params, rate, raw)
+    measured = _calibrate(probe, raw, rate, duration=10.0, measure_only=True)
+    assert measured.success, measured.message
+    assert 'not applied (measure_only)' in measured.message
+    assert (measured.mvc_dorsiflexor, measured.mvc_plantarflexor) == \
+        pytest.approx(tuple(expected), rel=1e-9)
+    assert _mvc_parameters(probe) == [params.emg.mvc_dorsiflexor, params.emg.mvc_plantarflexor]
+    assert parameter_file.read_text() == original
+    both = probe.result(probe.call(CalibrateMvc, '/activation_node/calibrate_mvc',
+                                   CalibrateMvc.Request(duration=1.0, write_yaml=True,
+                                                        measure_only=True)), timeout=10.0)
+    assert not both.success and 'write_yaml = true with measure_only = true' in both.message
+
     response = _calibrate(probe, raw, rate, duration=10.0)
     assert response.success, response.message
     assert f'from {raw.shape[1] / rate:.1f} s' in response.message  # every sample arrived
-    params = parameters.load_yaml(PARAMS)
-    expected = mvc_from_recording(params, rate, raw)
     assert response.mvc_dorsiflexor == pytest.approx(expected[0], rel=1e-9)
     assert response.mvc_plantarflexor == pytest.approx(expected[1], rel=1e-9)
     written = parameters.load_yaml(parameter_file)
@@ -136,11 +150,13 @@ def test_mvc_calibration_service(ros_graph, tmp_path):
                                           'emg.mvc_plantarflexor': 1.0}) == params
     assert str(parameter_file) in response.message
     # and the node runs with them
+    assert _mvc_parameters(probe) == [response.mvc_dorsiflexor, response.mvc_plantarflexor]
+
+
+def _mvc_parameters(probe: Probe) -> list[float]:
     future = probe.call(GetParameters, '/activation_node/get_parameters', GetParameters.Request(
         names=['emg.mvc_dorsiflexor', 'emg.mvc_plantarflexor']))
-    values = probe.result(future, 10.0).values
-    assert [v.double_value for v in values] == [response.mvc_dorsiflexor,
-                                                response.mvc_plantarflexor]
+    return [v.double_value for v in probe.result(future, 10.0).values]
 
 
 def test_nonfinite_lost_and_reordered_packets(ros_graph):

@@ -347,7 +347,7 @@ class RosLink:
         self._wait(client.set_parameters([Parameter(parameter.name, value=value)]), answer,
                    what=what)
 
-    # calibration: previous values -> collection -> previous values back -> review -> apply
+    # calibration: previous values -> collection (measure only) -> review -> apply, write
     def _do_calibrate(self) -> None:
         with self._lock:
             busy = self.calibration.busy
@@ -369,18 +369,15 @@ class RosLink:
             duration = self.calibration.plan.duration
             self._note(f'calibration: collecting {duration:g} s (activation output paused)')
         future = self._calibrate.call_async(CalibrateMvc.Request(duration=duration,
-                                                                 write_yaml=False))
+                                                                 write_yaml=False,
+                                                                 measure_only=True))
         self._wait(future, self._collected, timeout=duration + 30.0, what='calibration')
 
     def _collected(self, response) -> None:
         with self._lock:
-            previous = self.calibration.previous
             self.calibration.result(response.success, response.message,
                                     (response.mvc_dorsiflexor, response.mvc_plantarflexor))
             self._note(f'calibration: {response.message}')
-        if response.success:
-            # the node took the values it found: until the operator confirms, the old ones hold
-            self._set_mvc(previous, 'calibration: previous MVC values restored until confirmed')
 
     def _set_mvc(self, values: tuple[float, float], done: str, then=None) -> None:
         def answer(response):

@@ -14,8 +14,9 @@ line), saturation and mains interference (``emg_ankle_control.model.emg_quality`
 
 Service ``~/calibrate_mvc`` (``CalibrateMvc``): collects the raw EMG for the given time while the
 user flexes each muscle maximally three times, takes per channel the mean of the three highest
-clear envelope peaks, refuses a result with fewer than three clear peaks, and optionally writes
-the values back into the parameter YAML (``parameter_file``). While it collects, no activation is
+clear envelope peaks, refuses a result with fewer than three clear peaks, applies the values and
+optionally writes them back into the parameter YAML (``parameter_file``); ``measure_only`` returns
+them without applying or writing them. While it collects, no activation is
 published, so the MSK node sends no torque and the driver's watchdog holds the device in its safe
 state: a maximal contraction must not drive the prosthesis.
 """
@@ -249,6 +250,11 @@ class ActivationNode(Node):
             response.message = (f'duration = {request.duration} s is outside (0, '
                                 f'{MAX_CALIBRATION_S}] s')
             return response
+        if request.measure_only and request.write_yaml:
+            response.success = False
+            response.message = ('write_yaml = true with measure_only = true: values that are '
+                                'not applied are not written')
+            return response
         self.health.set(DiagnosticStatus.WARN, 'MVC calibration running: no activation output')
         raw, sample_rate = self._collect_raw(request.duration)
         self._resume_after = self.get_clock().now().nanoseconds
@@ -267,6 +273,14 @@ class ActivationNode(Node):
             self.health.set(DiagnosticStatus.ERROR, f'MVC calibration refused: {error}')
             return response
         response.mvc_dorsiflexor, response.mvc_plantarflexor = float(mvc[0]), float(mvc[1])
+        found = (f'MVC tibialis anterior {response.mvc_dorsiflexor:.6g} V, '
+                 f'gastrocnemius {response.mvc_plantarflexor:.6g} V '
+                 f'from {raw.shape[1] / sample_rate:.1f} s')
+        if request.measure_only:
+            response.success = True
+            response.message = f'{found}; not applied (measure_only)'
+            self.health.set(DiagnosticStatus.OK, response.message)
+            return response
         new = {'emg.mvc_dorsiflexor': response.mvc_dorsiflexor,
                'emg.mvc_plantarflexor': response.mvc_plantarflexor}
         from rclpy.parameter import Parameter
@@ -276,9 +290,7 @@ class ActivationNode(Node):
             response.message = '; '.join(r.reason for r in result if not r.successful)
             return response
         response.success = True
-        response.message = (f'MVC tibialis anterior {response.mvc_dorsiflexor:.6g} V, '
-                            f'gastrocnemius {response.mvc_plantarflexor:.6g} V '
-                            f'from {raw.shape[1] / sample_rate:.1f} s')
+        response.message = found
         if request.write_yaml:
             path = self.settings['parameter_file']
             if not path:
