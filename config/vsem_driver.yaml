@@ -31,4 +31,4 @@ vsem_driver_node:
       max_ankle_angle: 0.35                 # rad (+20 deg, dorsiflexion), range of motion
       device_heartbeat_timeout: 0.2         # s, no device heartbeat -> FAULT_HEARTBEAT
       state_timeout: 0.1                    # s, no device state frame -> FAULT_STALE_STATE
-      motor_enable_timeout: 0.1             # s, motor reported off this long after enable -> FAULT_MOTOR_OFF
+      motor_enable_timeout: 0.5             # s, motor reported off this long after enable -> FAULT_MOTOR_OFF

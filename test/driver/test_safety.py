@@ -389,6 +389,17 @@ def test_motor_reported_off_while_active_latches_after_the_enable_grace():
     assert 'host heartbeat timeout' in output.text
 
 
+def test_motor_reported_off_once_the_device_confirmed_it_on_latches_at_once():
+    """The grace covers only the frames before the device's first "on": after it, an "off"
+    is the device switching its motor off, within the grace or not."""
+    supervisor = enabled_supervisor()
+    t_off = 0.06
+    assert t_off < LIMITS.motor_enable_timeout
+    assert _drive(supervisor, 0.0, 0.05, motor_on=True).enable
+    feed_device(supervisor, t_off)
+    assert_safe(supervisor.on_device_status(t_off, False, 0), interface.FAULT_MOTOR_OFF)
+
+
 def test_motor_reported_on_while_active_is_no_fault():
     supervisor = enabled_supervisor()
     assert _drive(supervisor, 0.0, 1.0, motor_on=True).enable

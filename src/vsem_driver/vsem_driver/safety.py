@@ -118,7 +118,7 @@ class SafetyLimits:
     max_ankle_angle: float = 0.35
     device_heartbeat_timeout: float = 0.2
     state_timeout: float = 0.1
-    motor_enable_timeout: float = 0.1
+    motor_enable_timeout: float = 0.5
     soft_limit_margin: float = 0.1
     soft_limit_stiffness: float = 200.0
     soft_limit_damping: float = 2.0
@@ -256,6 +256,7 @@ class SafetySupervisor:
         self._command = 0.0                  # the last valid command, N*m
         self._command_t: float | None = None
         self._active_t: float | None = None
+        self._motor_confirmed = False   # a status frame has reported the motor on since then
         self._heartbeat_t: float | None = None
         self._state_t: float | None = None
         self._angle: float | None = None
@@ -406,6 +407,7 @@ class SafetySupervisor:
         if self.mode is Mode.ARMED and self._faults == 0:
             self.mode = Mode.ACTIVE
             self._active_t = t
+            self._motor_confirmed = False
             self._sent_torque = 0.0
             self._sent_t = t
         if self.mode is Mode.ACTIVE and self._faults == 0:
@@ -440,17 +442,21 @@ class SafetySupervisor:
         """A status frame: device motor enabled, device fault bits (``description``: names),
         the device's host-heartbeat timeout.
 
-        The motor reported off while ``ACTIVE`` (later than ``motor_enable_timeout`` after the
-        enable) latches ``FAULT_MOTOR_OFF``: the device switched it off by itself (or never
-        enabled it), so the commands would move nothing while the driver believes they do.
+        The motor reported off while ``ACTIVE`` latches ``FAULT_MOTOR_OFF``: the device switched
+        it off by itself (or never enabled it), so the commands would move nothing while the
+        driver believes they do. Until a status frame has reported the motor on after the enable,
+        an off is taken as a frame sent before the device read the enable (the frame reader can
+        lag the bus), for at most ``motor_enable_timeout``.
         """
         self._device_fault_bits = fault_bits
         self._device_fault_text = description or f'0x{fault_bits:04X}'
         if fault_bits:
             self._latch(FAULT_DEVICE, f'device reports faults 0x{fault_bits:04X} '
                                       f'({self._device_fault_text})')
-        elif (not enabled and self.mode is Mode.ACTIVE
-              and t - self._active_t > self.limits.motor_enable_timeout):
+        elif enabled and self.mode is Mode.ACTIVE:
+            self._motor_confirmed = True
+        elif (not enabled and self.mode is Mode.ACTIVE and (
+                self._motor_confirmed or t - self._active_t > self.limits.motor_enable_timeout)):
             why = ('it reports a host heartbeat timeout' if host_timeout else
                    'no device fault bit is set')
             self._latch(FAULT_MOTOR_OFF,
