@@ -46,6 +46,7 @@ class FrameRecorder:
         self.bus = open_bus('remote', url)
         self._wall_to_monotonic = time.monotonic() - time.time()
         self.frames = []
+        self.error_frame_times: list[float] = []   # bus times of the CAN error frames, all kept
         self.errors = []
         self._lock = threading.Lock()
         self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
@@ -54,6 +55,8 @@ class FrameRecorder:
         t = message.timestamp + self._wall_to_monotonic if message.timestamp else time.monotonic()
         with self._lock:
             self.frames.append((t, message))
+            if message.is_error_frame:
+                self.error_frame_times.append(t)
 
     def decoded(self, since: float = 0.0) -> list[tuple[float, object]]:
         """(t, frame) of the frames since ``since``; malformed ones as the ProtocolError."""
@@ -81,11 +84,6 @@ class FrameRecorder:
 
     def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
         return [(t, f) for t, f in self.decoded(since) if isinstance(f, frame_type)]
-
-    def error_frame_times(self) -> list[float]:
-        """Bus times of the CAN error frames received."""
-        with self._lock:
-            return [t for t, message in self.frames if message.is_error_frame]
 
     def close(self) -> None:
         self._reader.stop()
@@ -249,13 +247,13 @@ class Vsem:
         """
         if self._injector is None:
             self._injector = open_bus('remote', self.url)
-        before = len(self.recorder.error_frame_times())
+        before = len(self.recorder.error_frame_times)
         t_send = time.monotonic()
         self._injector.send(can.Message(arbitration_id=error_class, is_error_frame=True,
                                         is_extended_id=False, data=bytes(8)))
-        assert self.spin_until(lambda: len(self.recorder.error_frame_times()) > before,
+        assert self.spin_until(lambda: len(self.recorder.error_frame_times) > before,
                                timeout), self.evidence(t_send)
-        return self.recorder.error_frame_times()[before]
+        return self.recorder.error_frame_times[before]
 
     def silence(self, timeout: float = 10.0) -> float:
         """Inject ``silence``; returns the bus time of the last device frame (the fault's onset).
