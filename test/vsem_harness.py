@@ -9,6 +9,7 @@ receives frames in bursts; the server's stamp does not depend on that.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import re
 import threading
@@ -39,8 +40,42 @@ DISCOVERY_SETTLE_S = 1.0
 COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
 
 
+class _TimeSeries:
+    """(t, item) in arrival order, with the running maximum of t: the items since a time are
+    found by bisection even where the arrival order and the bus times differ a little (frames
+    that two clients sent at once)."""
+
+    def __init__(self, items=()):
+        self.items: list[tuple[float, object]] = []
+        self._running_max: list[float] = []
+        for t, item in items:
+            self.append(t, item)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def append(self, t: float, item) -> None:
+        self.items.append((t, item))
+        self._running_max.append(max(t, self._running_max[-1]) if self._running_max else t)
+
+    def since(self, since: float) -> list[tuple[float, object]]:
+        """The items with t >= ``since``: none before the first running maximum >= since."""
+        first = bisect.bisect_left(self._running_max, since)
+        return [item for item in self.items[first:] if item[0] >= since]
+
+    def kept(self, before: float) -> '_TimeSeries':
+        """A copy without the items older than ``before``."""
+        return _TimeSeries(self.since(before))
+
+
 class FrameRecorder:
-    """A third client on the bus that keeps every frame: ``frames`` = [(t, can.Message)]."""
+    """A third client on the bus that keeps every frame: ``frames`` = [(t, can.Message)].
+
+    A frame is decoded once, on the first query after it arrived, and kept with the others of
+    its type: a query costs the frames since its ``since``, not every frame of the run (tests
+    poll these several hundred times a second while the bus carries ~2.5 kHz of frames; decoding
+    all of them on every poll took a core and starved the graph's start-up).
+    """
 
     def __init__(self, url: str):
         self.bus = open_bus('remote', url)
@@ -49,6 +84,8 @@ class FrameRecorder:
         self.error_frame_times: list[float] = []   # bus times of the CAN error frames, all kept
         self.errors = []
         self._lock = threading.Lock()
+        self._decoded = _TimeSeries()                  # (t, frame or ProtocolError), all types
+        self._by_type: dict[type, _TimeSeries] = {}
         self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
 
     def _on_frame(self, message) -> None:
@@ -58,17 +95,21 @@ class FrameRecorder:
             if message.is_error_frame:
                 self.error_frame_times.append(t)
 
+    def _decode_new(self) -> None:
+        """Decode the frames that arrived since the last query (under the lock)."""
+        for t, message in self.frames[len(self._decoded):]:
+            try:
+                frame = proto.decode(PROTOCOL, message)
+            except proto.ProtocolError as error:
+                frame = error
+            self._decoded.append(t, frame)
+            self._by_type.setdefault(type(frame), _TimeSeries()).append(t, frame)
+
     def decoded(self, since: float = 0.0) -> list[tuple[float, object]]:
         """(t, frame) of the frames since ``since``; malformed ones as the ProtocolError."""
         with self._lock:
-            frames = [item for item in self.frames if item[0] >= since]
-        out = []
-        for t, message in frames:
-            try:
-                out.append((t, proto.decode(PROTOCOL, message)))
-            except proto.ProtocolError as error:
-                out.append((t, error))
-        return out
+            self._decode_new()
+            return self._decoded.since(since)
 
     def latest(self) -> float:
         """Bus time of the newest frame received (-inf: none yet). The reader thread can lag
@@ -80,10 +121,20 @@ class FrameRecorder:
     def discard(self, before: float) -> None:
         """Forget the frames older than ``before`` (a long run keeps its memory bounded)."""
         with self._lock:
+            self._decode_new()
             self.frames = [item for item in self.frames if item[0] >= before]
+            self._decoded = self._decoded.kept(before)
+            self._by_type = {kind: series.kept(before) for kind, series in self._by_type.items()}
 
     def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
-        return [(t, f) for t, f in self.decoded(since) if isinstance(f, frame_type)]
+        """(t, frame) of the frames of ``frame_type`` (a type or a tuple, as ``isinstance``)
+        since ``since``, in arrival order."""
+        with self._lock:
+            self._decode_new()
+            kinds = [kind for kind in self._by_type if issubclass(kind, frame_type)]
+            if len(kinds) == 1:
+                return self._by_type[kinds[0]].since(since)
+            return [(t, f) for t, f in self._decoded.since(since) if isinstance(f, frame_type)]
 
     def close(self) -> None:
         self._reader.stop()

@@ -98,12 +98,11 @@ class ClosedLoop:
                 and self.vsem.states and self.vsem.last_state().enabled
                 and not self.vsem.last_state().driver_fault_bits)
 
-    def wait_running(self, timeout: float = 40.0) -> None:
-        """Until the loop runs; a fault a start-up stall latched is cleared as an operator would."""
-        vsem = self.vsem
-        assert vsem.spin_until(lambda: len(vsem.torque_frames()) > 200, timeout), \
-            self.evidence(0.0)
-        self.recover()
+    def wait_running(self, timeout: float = 60.0) -> None:
+        """Until the loop runs: the controllers' commands enable the motor (three Python
+        processes start on two shared cores: seconds each); a fault a start-up stall latched
+        is cleared as an operator would."""
+        self.recover(timeout)
 
     def expect_alive(self, *dead: str) -> None:
         """From now on every process but ``dead`` must stay alive (checked while spinning)."""
