@@ -34,10 +34,19 @@ def test_bad_parameter_at_startup_names_it(ros_graph, node, override, words):
 
 
 def test_node_stops_on_sigterm_and_sigint(ros_graph):
+    probe = ros_graph.node()
     for sig in (signal.SIGINT, signal.SIGTERM):
+        node_name = f'msk_{sig.name.lower()}'   # its own name: the previous one may linger
         ros_graph.start('emg_ankle_control', 'msk_node', '--ros-args', '--params-file', PARAMS,
-                        name=f'msk_{sig.name}')
-        ros_graph.spin_for(2.0, check=(f'msk_{sig.name}',))
+                        '-r', f'__node:={node_name}', name=f'msk_{sig.name}')
+        # the signal must find the node up: one sent while Python still imports scipy (seconds
+        # on a loaded machine) ends the import with a KeyboardInterrupt traceback, before the
+        # node's handler exists
+        def up(name=node_name):
+            return name in probe.get_node_names()
+        assert ros_graph.spin_until(up, 60, check=(f'msk_{sig.name}',)), \
+            ros_graph.log(f'msk_{sig.name}')
+        ros_graph.spin_for(0.5, check=(f'msk_{sig.name}',))
         status = ros_graph.stop(f'msk_{sig.name}', sig, timeout=10)
         assert status in (0, -sig.value), ros_graph.log(f'msk_{sig.name}')
         assert 'Traceback' not in ros_graph.log(f'msk_{sig.name}')
