@@ -202,3 +202,16 @@ def test_firmware_resynchronises_the_counter_after_a_host_timeout():
     firmware.on_host_frame(0.01, proto.TorqueCommand(1.0, 0), 0)
     assert firmware.on_host_frame(1.0, proto.TorqueCommand(1.0, 7), 0) == ''   # a new host
     assert firmware.latched_bits == 0
+
+
+def test_firmware_resynchronises_after_a_host_timeout_even_when_a_heartbeat_comes_first():
+    """The device missed the host's frames past its timeout (its update saw the host gone):
+    the host session ended, so the counter resynchronises on the next torque frame, also when a
+    heartbeat arrives before it."""
+    firmware = firmware_enabled()
+    firmware.on_host_frame(0.01, proto.TorqueCommand(1.0, 0), 0)
+    firmware.update(1.0, 0)
+    assert not firmware.enabled
+    firmware.on_host_frame(1.0, proto.HostHeartbeat(5), 0)
+    assert firmware.on_host_frame(1.0, proto.TorqueCommand(1.0, 51), 0) == ''
+    assert firmware.latched_bits == 0

@@ -334,6 +334,8 @@ class SimulatedFirmware:
         """The fault bits the device reports now; a fault bit, a stale host heartbeat or
         ``switch_off`` (a device-side reset) switch the motor off."""
         fault_bits = injected_bits | self.latched_bits
+        if not self.host_alive(now):
+            self._command_counter = None   # the host session ended: resynchronise
         if fault_bits or not self.host_alive(now) or switch_off:
             self.enabled = False
         return fault_bits
