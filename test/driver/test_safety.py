@@ -382,12 +382,66 @@ def test_motor_reported_off_while_active_latches_after_the_enable_grace():
     assert supervisor.request_enable(t)[0]
     assert _drive(supervisor, t, t + 0.5 * grace, motor_on=False).enable
     assert _drive(supervisor, t + 0.5 * grace, t + 2 * grace, motor_on=True).enable
-    # later the device switches its motor off (a host-heartbeat timeout at the device)
+    # later the device switches its motor off by itself, no fault bit, no host timeout
     feed_device(supervisor, t + 2 * grace)
-    output = supervisor.on_device_status(t + 2 * grace, False, 0, host_timeout=True)
+    output = supervisor.on_device_status(t + 2 * grace, False, 0)
     assert_safe(output, interface.FAULT_MOTOR_OFF)
-    assert 'host heartbeat timeout' in output.text
+    assert 'no device fault bit' in output.text
 
+
+def test_motor_off_on_the_device_host_heartbeat_timeout_rides_through_then_locks_out():
+    """The device missed the host's frames for its host-heartbeat timeout and switched its
+    motor off: a stall between driver and device, ridden through as a stream stall (safe state,
+    no fault; the next command enables again and the torque ramps from zero), latched on the
+    stall beyond ``ride_through_count`` within the window."""
+    supervisor = enabled_supervisor()
+    assert _drive(supervisor, 0.0, 0.1, motor_on=True).enable
+    t = 0.1   # every 10 ms a device frame, as in _drive
+    for stall in range(1, LIMITS.ride_through_count + 1):
+        feed_device(supervisor, t)
+        output = supervisor.on_device_status(t, False, 0, host_timeout=True)
+        assert output.safe_state and output.torque_to_send == 0.0 and not output.faults
+        assert 'host heartbeat timeout' in output.stall and f'stall {stall} of' in output.stall
+        assert supervisor.stalls_in_window == stall
+        # while the device still reports the timeout, an enable would be lost: no resume
+        t += 0.01
+        supervisor.on_device_heartbeat(t)
+        supervisor.on_device_state(t, 0.0, 0.0)
+        assert not supervisor.on_command(t, 50.0).enable
+        # it hears the host again: the next command enables, from zero torque at the rate limit
+        t += 0.01
+        supervisor.on_device_heartbeat(t)
+        supervisor.on_device_state(t, 0.0, 0.0)
+        assert not supervisor.on_device_status(t, False, 0).faults
+        output = supervisor.on_command(t, 50.0)
+        assert output.enable and not output.stall and output.torque_frame
+        assert output.torque_to_send == 0.0   # the ramp starts at the command's own time
+        output = _drive(supervisor, t + 0.01, t + 0.1, motor_on=True)
+        assert output.enable and 0.0 < output.torque_to_send <= 5.0
+        t += 0.1
+    feed_device(supervisor, t)
+    output = supervisor.on_device_status(t, False, 0, host_timeout=True)
+    assert_safe(output, interface.FAULT_MOTOR_OFF)
+    assert 'host heartbeat timeout' in output.text and 'ride_through_count' in output.text
+
+
+
+def test_device_deaf_longer_than_the_stall_bound_latches():
+    """A device that keeps reporting its host-heartbeat timeout after switching its motor off
+    (it does not hear the host) latches once the stall outlasts ``ride_through_max_stall``."""
+    supervisor = enabled_supervisor()
+    assert _drive(supervisor, 0.0, 0.1, motor_on=True).enable
+    output = None
+    for k in range(round((LIMITS.ride_through_max_stall + 0.05) / 0.01)):
+        t = 0.1 + 0.01 * k
+        supervisor.on_device_heartbeat(t)
+        supervisor.on_device_state(t, 0.0, 0.0)
+        supervisor.on_command(t, 5.0)
+        output = supervisor.on_device_status(t, False, 0, host_timeout=True)
+        if t < 0.1 + LIMITS.ride_through_max_stall:
+            assert not output.faults and output.stall and not output.enable
+    assert_safe(output, interface.FAULT_MOTOR_OFF)
+    assert 'ride_through_max_stall' in output.text
 
 def test_motor_reported_off_once_the_device_confirmed_it_on_latches_at_once():
     """The grace covers only the frames before the device's first "on": after it, an "off"

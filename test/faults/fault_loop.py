@@ -127,6 +127,14 @@ class ClosedLoop:
         """A ``/diagnostics`` status of ``name`` since ``since`` says ``words``."""
         return any(words in s.message for s in self.statuses(name, since))
 
+    def stream_stall_since(self, since: float, settle: float = 0.5) -> bool:
+        """The driver rode through a stream stall (its ``/diagnostics``: "riding through: no
+        ..."), a stall the load caused, since ``since``; judged after ``settle`` s more for
+        its status to arrive. A case whose fault needs the motor driven at the injection
+        injects again after such a stall (the rule it tests applies only while driving)."""
+        self.vsem.spin(settle)
+        return self.diagnosed(DRIVER_STATUS, 'riding through: no ', since)
+
     def wait_diagnosed(self, name: str, words: str, since: float, timeout: float = 5.0) -> None:
         assert self.vsem.spin_until(lambda: self.diagnosed(name, words, since), timeout), \
             [s.message for s in self.statuses(name)][-5:]

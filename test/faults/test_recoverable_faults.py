@@ -24,6 +24,8 @@ from vsem_driver import interface
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 FLOOD_TORQUE = 77.0     # N*m, a value the model never commands: its frames would show
 FLOOD_RATE = 5000.0     # Hz, five times the command rate of msk_node
+INJECTION_ATTEMPTS = 3   # a case that needs the motor driven at its injection
+STALL_MARGIN_S = 0.3     # s before the injection a stall the load caused counts
 
 
 @pytest.fixture(autouse=True)
@@ -93,13 +95,70 @@ def test_device_switches_its_motor_off(shared_loop, repeat):
     timeout after a stall of the driver): FAULT_MOTOR_OFF, not a loop that silently drives
     nothing."""
     loop, vsem = shared_loop, shared_loop.vsem
-    t_inject = vsem.inject('motor_off')
-    assert vsem.spin_until(lambda: any(not f.enabled for _, f in
-                                       vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
-    t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
+    for attempt in range(1, INJECTION_ATTEMPTS + 1):
+        t_inject = vsem.inject('motor_off')
+        assert vsem.spin_until(lambda: any(not f.enabled for _, f in
+                                           vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
+        t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject)
+                    if not f.enabled)
+        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
+            break
+        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
+        loop.recover()
     _assert_safe_within(loop, t_off, interface.FAULT_MOTOR_OFF, 'motor off',
                         'device motor switched off (from its status frame)')
     loop.recover()
+
+
+DEAF_S = 0.5   # s the device misses the host's frames: past its 0.2 s host-heartbeat timeout,
+#                well inside the driver's ride_through_max_stall (1 s)
+
+
+def _wait_no_stall_in_window(loop) -> None:
+    """Until the driver's last status counts no stall in its ride-through window: a stall the
+    load caused before must not use up the budget of the case."""
+    def none_in_window():
+        recent = time.monotonic() - 1.0
+        return (loop.statuses(DRIVER_STATUS, recent)
+                and loop.counter(DRIVER_STATUS, 'stalls_in_window', recent) == 0)
+    assert loop.vsem.spin_until(none_in_window, 15.0), loop.evidence(time.monotonic() - 15.0)
+
+
+def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, repeat):
+    """The device misses the host's frames for longer than its host-heartbeat timeout (a stall
+    between driver and device) and switches its motor off: the driver rides it through (safe
+    state at once, no latched fault) and, once the device hears it again, enables the motor
+    again without an operator: the person does not feel the ankle go limp for good."""
+    loop, vsem = shared_loop, shared_loop.vsem
+    _wait_no_stall_in_window(loop)
+    for attempt in range(1, INJECTION_ATTEMPTS + 1):
+        t_inject = vsem.inject('deaf')
+        vsem.spin(DEAF_S)
+        vsem.inject('clear')
+        t_clear = time.monotonic()
+        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
+            break
+        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
+        loop.recover()
+        _wait_no_stall_in_window(loop)
+
+    def deaf_statuses():
+        return [t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject)
+                if f.host_timeout and not f.enabled]
+    assert vsem.spin_until(lambda: deaf_statuses(), 5.0), vsem.evidence(t_inject)
+    t_off = min(deaf_statuses())
+    t_safe = loop.safe_state_after(t_off)
+    bound = WATCHDOG + SCHEDULING
+    assert t_safe - t_off <= bound, f'safe state {1e3 * (t_safe - t_off):.0f} ms after'
+    record_time('device misses the host (from its status frame)', t_safe - t_off, bound)
+    # back by itself: no set_enabled from here
+    assert vsem.spin_until(lambda: loop.running_since(t_clear), 15.0), loop.evidence(t_inject)
+    loop.wait_diagnosed(DRIVER_STATUS, 'riding through', t_inject)
+    assert loop.diagnosed(DRIVER_STATUS, 'host heartbeat timeout', t_inject)
+    latched = [s.driver_fault_bits for t, s in vsem.states if t >= t_inject
+               and s.driver_fault_bits]
+    assert not latched, [interface.describe_faults(bits) for bits in latched[:3]]
+    loop.assert_frames_within_limits()
 
 
 def test_bus_off_error_frame(shared_loop, repeat):

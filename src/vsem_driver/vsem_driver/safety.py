@@ -267,6 +267,7 @@ class SafetySupervisor:
         self.stale_commands_dropped = 0      # commands queued during a stall, never sent
         self._device_fault_bits = 0
         self._device_fault_text = ''
+        self._device_host_timeout = False   # the last status: the device misses the host
         self._bus_closed = ''
         self._send_failing = ''   # the last frame the driver sent failed: why
         self._intruders: tuple[str, ...] = ()
@@ -332,9 +333,20 @@ class SafetySupervisor:
                 if t - last > limits.ride_through_max_stall:
                     self._latch(bit, f'{text}: longer than ride_through_max_stall = '
                                      f'{limits.ride_through_max_stall:g} s, latched')
+            if self._device_deaf() and t - self._stall_onsets[-1] > limits.ride_through_max_stall:
+                self._latch(FAULT_MOTOR_OFF, f'the device reports a host heartbeat timeout for '
+                                             f'{1e3 * (t - self._stall_onsets[-1]):.0f} ms: '
+                                             f'longer than ride_through_max_stall = '
+                                             f'{limits.ride_through_max_stall:g} s, latched')
         else:   # DISABLED, ARMED: a silent device latches (enable is refused while it lasts)
             for bit, text, _ in silences:
                 self._latch(bit, text)
+
+    def _device_deaf(self) -> bool:
+        """Riding through a motor-off stall while the device still reports its host-heartbeat
+        timeout: the device does not hear the host yet, an enable now would be lost."""
+        return self._stall is not None and self._stall[0] == FAULT_MOTOR_OFF \
+            and self._device_host_timeout
 
     def _begin_stall(self, t: float, bit: int, text: str) -> None:
         """A stream stalled while ``ACTIVE``: ride through (safe state, no fault), or latch when
@@ -401,7 +413,8 @@ class SafetySupervisor:
             return self._output()
         self._command_t = t
         self._command = float(torque)
-        if self.mode is Mode.STALLED and self._faults == 0 and not self._silences(t):
+        if self.mode is Mode.STALLED and self._faults == 0 and not self._silences(t) \
+                and not self._device_deaf():
             self.mode = Mode.ARMED   # resumes below, from zero torque
             self._stall = None
         if self.mode is Mode.ARMED and self._faults == 0:
@@ -442,14 +455,20 @@ class SafetySupervisor:
         """A status frame: device motor enabled, device fault bits (``description``: names),
         the device's host-heartbeat timeout.
 
-        The motor reported off while ``ACTIVE`` latches ``FAULT_MOTOR_OFF``: the device switched
-        it off by itself (or never enabled it), so the commands would move nothing while the
-        driver believes they do. Until a status frame has reported the motor on after the enable,
-        an off is taken as a frame sent before the device read the enable (the frame reader can
-        lag the bus), for at most ``motor_enable_timeout``.
+        The motor reported off while ``ACTIVE`` is ``FAULT_MOTOR_OFF``: the device switched it
+        off by itself (or never enabled it), so the commands would move nothing while the driver
+        believes they do. Until a status frame has reported the motor on after the enable, an off
+        is taken as a frame sent before the device read the enable (the frame reader can lag the
+        bus), for at most ``motor_enable_timeout``. An off with the device's host-heartbeat
+        timeout is a stall between the driver and the device (the device missed the host's
+        frames for its timeout): ridden through like a stream stall (safe state; once a status
+        frame no longer reports the timeout, the next command enables the motor again, a
+        heartbeat first, and the torque ramps from zero), within the ``ride_through_count``
+        budget and ``ride_through_max_stall``; any other off latches.
         """
         self._device_fault_bits = fault_bits
         self._device_fault_text = description or f'0x{fault_bits:04X}'
+        self._device_host_timeout = bool(host_timeout)
         if fault_bits:
             self._latch(FAULT_DEVICE, f'device reports faults 0x{fault_bits:04X} '
                                       f'({self._device_fault_text})')
@@ -459,10 +478,13 @@ class SafetySupervisor:
                 self._motor_confirmed or t - self._active_t > self.limits.motor_enable_timeout)):
             why = ('it reports a host heartbeat timeout' if host_timeout else
                    'no device fault bit is set')
-            self._latch(FAULT_MOTOR_OFF,
-                        f'the device reports its motor off {1e3 * (t - self._active_t):.0f} ms '
-                        f'after the driver enabled it ({why}; motor_enable_timeout = '
-                        f'{1e3 * self.limits.motor_enable_timeout:g} ms)')
+            text = (f'the device reports its motor off {1e3 * (t - self._active_t):.0f} ms '
+                    f'after the driver enabled it ({why}; motor_enable_timeout = '
+                    f'{1e3 * self.limits.motor_enable_timeout:g} ms)')
+            if host_timeout:
+                self._begin_stall(t, FAULT_MOTOR_OFF, text)
+            else:
+                self._latch(FAULT_MOTOR_OFF, text)
         return self.tick(t)
 
     def on_device_heartbeat(self, t: float) -> TorqueOutput:

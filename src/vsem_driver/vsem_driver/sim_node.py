@@ -91,14 +91,14 @@ _RUNTIME = ('human_coupling_stiffness', 'human_coupling_damping', 'human_load_sc
 def parse_fault(text: str) -> tuple[str, int | None]:
     """Parse a fault injection: ``(mode, fault_bits)``; mode ``''`` leaves the mode as it is.
 
-    ``silence`` / ``corrupt`` -> (mode, None); ``fault_bits:<n>`` -> ('', n);
+    ``silence`` / ``corrupt`` / ``deaf`` -> (mode, None); ``fault_bits:<n>`` -> ('', n);
     ``motor_off`` -> ('motor_off', None) (an event, not a mode);
     ``clear`` -> ('normal', 0); ``''`` -> ('', None) (nothing to do).
     """
     text = text.strip()
     if not text:
         return '', None
-    if text in ('silence', 'corrupt', 'motor_off'):
+    if text in ('silence', 'corrupt', 'deaf', 'motor_off'):
         return text, None
     if text == 'clear':
         return 'normal', 0
@@ -111,7 +111,7 @@ def parse_fault(text: str) -> tuple[str, int | None]:
             raise ValueError(f'inject_fault = {text!r}: fault bits must be an integer in '
                              f'[1, 65535]')
         return '', bits
-    raise ValueError(f'inject_fault = {text!r} is not one of: silence, corrupt, '
+    raise ValueError(f'inject_fault = {text!r} is not one of: silence, corrupt, deaf, '
                      f'fault_bits:<n>, motor_off, clear')
 
 
@@ -244,9 +244,10 @@ class VsemSimNode(Node):
         return counter
 
     def _receive(self, now: float) -> None:
-        """Every host frame waiting on the bus, to the firmware."""
+        """Every host frame waiting on the bus, to the firmware (read and dropped while
+        ``deaf``: the device misses the host's frames)."""
         with self._lock:
-            injected = self._injected_bits
+            injected, deaf = self._injected_bits, self._mode == 'deaf'
         while not self._bus_failed:
             try:
                 message = self._bus.recv(0.0)
@@ -255,7 +256,7 @@ class VsemSimNode(Node):
                 return
             if message is None:
                 return
-            if message.is_error_frame:
+            if message.is_error_frame or deaf:
                 continue
             try:
                 rejected = self._firmware.on_host_frame(
