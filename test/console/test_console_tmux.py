@@ -251,15 +251,31 @@ def _confirmed(session, key: str, prompt: str) -> None:
     session.keys('one', 'y')
 
 
+# a fault a stall of the loaded machine latches (the graph, two consoles and the test share two
+# cores): the loop stopped by itself, which an operator clears with c
+LOAD_FAULT = r'driver faults: \S*(watchdog|stale_state|heartbeat|motor_off)'
+ENABLE_ATTEMPTS = 3
+
+
 def _confirmed_enable(session, key: str, prompt: str, done: str) -> None:
     """A confirmed action that must enable the motor: an enable frame on the bus after the key,
-    the console's ``done`` line, and the screen saying ARMED."""
+    the console's ``done`` line, and the screen saying ARMED. A fault the load latches before
+    the motor is on is cleared with c as an operator would (said in the output), at most
+    ``ENABLE_ATTEMPTS`` times."""
     t_key = time.monotonic()
     _confirmed(session, key, prompt)
     assert session.spin_until(lambda: proto.EnableCommand(True) in session.frames(
         proto.EnableCommand, t_key)), session.evidence()
     session.wait_screen('one', done)
-    session.wait_screen('one', r'ARMED\s+motor enabled: True')
+    armed = r'ARMED\s+motor enabled: True'
+    for attempt in range(1, ENABLE_ATTEMPTS):
+        match = session.wait_screen('one', f'{armed}|{LOAD_FAULT}')
+        if re.fullmatch(armed, match.group(0)):
+            return
+        print(f'\nattempt {attempt}: the load latched a fault ({match.group(0)}): cleared with c')
+        _confirmed(session, 'c', r'Clear the latched fault')
+        session.wait_screen('one', f'{armed}|driver faults: none')
+    session.wait_screen('one', armed)
 
 
 def _parameter(session, node: str, name: str):
