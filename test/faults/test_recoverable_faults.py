@@ -10,6 +10,7 @@ parameters must be refused without disturbing the loop at all.
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import pytest
 from emg_ankle_msgs.msg import AnkleTorque
@@ -90,21 +91,30 @@ def test_device_fault_bit(shared_loop, repeat):
     loop.recover()
 
 
+def _inject_while_driving(loop, inject: Callable[[], float],
+                          before_retry: Callable[[], None] = lambda: None) -> float:
+    """``inject()`` (it returns its time) again while a stream stall the load caused came
+    around it, since the rule under test applies only while the driver drives the motor: at
+    most ``INJECTION_ATTEMPTS`` times, each retry said in the output. Returns its time."""
+    for attempt in range(1, INJECTION_ATTEMPTS + 1):
+        t_inject = inject()
+        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
+            break
+        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
+        loop.recover()
+        before_retry()
+    return t_inject
+
+
 def test_device_switches_its_motor_off(shared_loop, repeat):
     """The device's motor goes off with no fault bit (a device-side reset, or its host-heartbeat
     timeout after a stall of the driver): FAULT_MOTOR_OFF, not a loop that silently drives
     nothing."""
     loop, vsem = shared_loop, shared_loop.vsem
-    for attempt in range(1, INJECTION_ATTEMPTS + 1):
-        t_inject = vsem.inject('motor_off')
-        assert vsem.spin_until(lambda: any(not f.enabled for _, f in
-                                           vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
-        t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject)
-                    if not f.enabled)
-        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
-            break
-        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
-        loop.recover()
+    t_inject = _inject_while_driving(loop, lambda: vsem.inject('motor_off'))
+    assert vsem.spin_until(lambda: any(not f.enabled for _, f in
+                                       vsem.recorder.of(proto.DeviceStatus, t_inject)), 5.0)
+    t_off = min(t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject) if not f.enabled)
     _assert_safe_within(loop, t_off, interface.FAULT_MOTOR_OFF, 'motor off',
                         'device motor switched off (from its status frame)')
     loop.recover()
@@ -130,17 +140,16 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
     state at once, no latched fault) and, once the device hears it again, enables the motor
     again without an operator: the person does not feel the ankle go limp for good."""
     loop, vsem = shared_loop, shared_loop.vsem
-    _wait_no_stall_in_window(loop)
-    for attempt in range(1, INJECTION_ATTEMPTS + 1):
-        t_inject = vsem.inject('deaf')
+
+    def deaf_for_a_while() -> float:
+        t = vsem.inject('deaf')
         vsem.spin(DEAF_S)
         vsem.inject('clear')
-        t_clear = time.monotonic()
-        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
-            break
-        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
-        loop.recover()
-        _wait_no_stall_in_window(loop)
+        return t
+    _wait_no_stall_in_window(loop)
+    t_inject = _inject_while_driving(loop, deaf_for_a_while,
+                                     before_retry=lambda: _wait_no_stall_in_window(loop))
+    t_clear = t_inject + DEAF_S
 
     def deaf_statuses():
         return [t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject)
