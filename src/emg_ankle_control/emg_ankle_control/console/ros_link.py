@@ -374,9 +374,13 @@ class RosLink:
         self._wait(future, self._collected, timeout=duration + 30.0, what='calibration')
 
     def _collected(self, response) -> None:
+        values = (response.mvc_dorsiflexor, response.mvc_plantarflexor)
+        # the panel's text of the values, whatever becomes of them (applied or discarded); the
+        # node's own words, which say they are not applied yet, go to the action log
+        text = (f'MVC tibialis anterior {values[0]:.6g} V, gastrocnemius {values[1]:.6g} V'
+                if response.success else response.message)
         with self._lock:
-            self.calibration.result(response.success, response.message,
-                                    (response.mvc_dorsiflexor, response.mvc_plantarflexor))
+            self.calibration.result(response.success, text, values)
             self._note(f'calibration: {response.message}')
 
     def _set_mvc(self, values: tuple[float, float], done: str, then=None) -> None:
