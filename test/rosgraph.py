@@ -27,6 +27,12 @@ INSTALL = Path(os.environ.get('EMG_ANKLE_INSTALL', ROOT / 'install'))
 CONFIG = ROOT / 'config'
 # The real walking trial, in the repository (data/ceinms-rt-subject06-walk36/SOURCE.md).
 REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
+# Allowance, s, of every time-to-safe-state bound of the process tests (docs/faults.md) for the
+# scheduling of Python processes on two shared cores, for the driver's frame reader lagging the
+# loopback bus (it judges a frame by its receipt: up to ~100 ms behind the bus on a busy machine,
+# e.g. a CAN silence latched 199 ms after the last device frame) and for the recorder's own
+# delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
+SCHEDULING = 0.1
 
 # Domain ids 1..100 (Fast DDS ports stay valid there). Each id in use is reserved with an
 # exclusive lock on a file of a machine-wide folder, so test runs that share the machine (a

@@ -19,7 +19,7 @@ import time
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from emg_ankle_msgs.msg import AnkleTorque
-from rosgraph import CONFIG, PROBE_QOS
+from rosgraph import CONFIG, PROBE_QOS, SCHEDULING  # noqa: F401 (SCHEDULING: the suite's)
 
 from vsem_driver import protocol as proto
 from vsem_driver.safety import SafetyLimits
@@ -32,12 +32,6 @@ WATCHDOG = LIMITS.command_timeout
 TICK = 1.0 / DRIVER['tick_rate']
 HOST_HEARTBEAT_TIMEOUT = SIM['host_heartbeat_timeout']
 STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
-# Allowance for the scheduling of Python processes on two shared cores, for the driver's frame
-# reader lagging the loopback bus (it judges a frame by its receipt: up to ~100 ms behind the
-# bus on a busy machine, e.g. a CAN silence latched 199 ms after the last device frame) and for
-# the recorder's own delivery: a bound is the rule's timeout (event faults: the watchdog period)
-# + this.
-SCHEDULING = 0.1
 TORQUE_QUANTUM = proto.Protocol().scales.torque / 2
 CONTROLLERS = ('emg_acquisition_node', 'activation_node', 'msk_node')
 DEVICE_SIDE = ('server', 'vsem_sim_node', 'vsem_driver_node')

@@ -2,8 +2,9 @@
 
 - torque commands of ``msk_node`` reach the device as CAN frames and the device angle comes back
   into the model (the angle in every command is an encoder angle of ``/prosthesis/state``);
-- a killed ``msk_node`` ends in the driver's safe state within one watchdog period, read from the
-  frames on the bus, while the rest of the graph keeps running;
+- a killed ``msk_node`` ends in the driver's safe state within one watchdog period (and the fault
+  suite's allowance, docs/faults.md), read from the frames on the bus, while the rest of the
+  graph keeps running;
 - ``scripts/start_graph.sh --sim`` brings the graph up, and SIGINT leaves no process behind.
 """
 from __future__ import annotations
@@ -19,14 +20,16 @@ import yaml
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from rosgraph import CONFIG, PROBE_QOS, ROOT
+from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING
 from vsem_harness import COUPLING
 from vsem_driver import protocol as proto
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 PARAMS = str(CONFIG / 'msk_params.yaml')
-WATCHDOG = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
-    'vsem_driver_node']['ros__parameters']['safety']['command_timeout']
+DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
+    'ros__parameters']
+WATCHDOG = DRIVER['safety']['command_timeout']
+TICK = 1.0 / DRIVER['tick_rate']
 
 
 def _start_controller(graph):
@@ -65,7 +68,8 @@ def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
                            2 * WATCHDOG + 2.0), vsem.evidence(t_kill)
     last_command_frame = max(t for t, f in vsem.torque_frames() if t <= t_kill)
     t_safe = vsem.first_safe_state_after(t_kill)
-    assert t_safe - last_command_frame <= WATCHDOG + 0.05, \
+    # the fault suite's bound of the same case (docs/faults.md, row 3)
+    assert t_safe - last_command_frame <= WATCHDOG + TICK + SCHEDULING, \
         f'safe state {1e3 * (t_safe - last_command_frame):.0f} ms after the last command'
     assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits
                            & ProsthesisState.FAULT_WATCHDOG, 2.0), vsem.evidence(t_kill)
