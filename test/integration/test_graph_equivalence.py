@@ -99,8 +99,9 @@ def _check_against_batch(received, trial, envelope, rate_factor=1.0):
                                batch.activation_dorsiflexor, rtol=0, atol=1e-12)
     np.testing.assert_allclose([m.activation_plantarflexor[0] for m in activation],
                                batch.activation_plantarflexor, rtol=0, atol=1e-12)
+    # the angle each command used is the trial's angle of its own sample (stamp pairing)
+    np.testing.assert_array_equal([m.ankle_angle for m in torque], trial.ankle_angle)
     np.testing.assert_allclose([m.torque for m in torque], batch.torque, rtol=0, atol=1e-9)
-    np.testing.assert_allclose([m.ankle_angle for m in torque], trial.ankle_angle, atol=0)
     assert np.ptp(batch.torque) > 1.0, 'the trial must exercise the model (torque varies)'
 
 
@@ -119,8 +120,13 @@ def test_real_walking_envelopes_match_predict(ros_graph):
 
 
 def test_raw_emg_csv_matches_predict(ros_graph, tmp_path):
-    """Raw EMG at 1 kHz, one sample per message, real time: filters, activation and torque."""
+    """Raw EMG at 1 kHz, one sample per message, at half speed: filters, activation and torque.
+
+    Half speed (500 messages/s on each stream): what is compared is the numbers, and at 1 kHz
+    with one sample per message the graph needs most of the two cores (docs/benchmarks.md). A
+    fresh-clone CI run in real time once lost 5 of 6 intact-angle messages in a row at msk_node,
+    which then paired those EMG samples with the angle before them, as its stamp pairing does."""
     path = _raw_emg_csv(tmp_path / 'raw.csv')
     trial = load_trial(path, envelope=False)
-    received = _run_graph(ros_graph, path, len(trial))
-    _check_against_batch(received, trial, envelope=False)
+    received = _run_graph(ros_graph, path, len(trial), ('-p', 'rate_factor:=0.5'))
+    _check_against_batch(received, trial, envelope=False, rate_factor=0.5)
