@@ -89,7 +89,7 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
             for key in ('graph_1', 'bare_1', 'graph_10', 'bare_10', 'graph_2000', 'graph_4000')}
     figures = live.figures_from_runs(runs)
     names = [f.name for f in figures]
-    assert len(names) == len(set(names)) == 2 * 11 + 3
+    assert len(names) == len(set(names)) == 2 * 12 + 3
     assert {f.name for f in figures if f.target} >= {
         'live.x1.latency_p99', 'live.x1.latency_max', 'live.x1.overhead_p99_graph_over_bare',
         'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99'}

@@ -501,6 +501,10 @@ def figures_from_runs(runs: dict[str, RunResult]) -> list[Figure]:
                               graph.summary()['latency_ms']['p99']
                               / bare.summary()['latency_ms']['p99'], 'ratio', '<= 1.5',
                               'graph p99 / bare chain p99, same run'))
+        figures.append(Figure(f'{name}.overhead_max_graph_over_bare',
+                              graph.summary()['latency_ms']['max']
+                              / bare.summary()['latency_ms']['max'], 'ratio', '<= 2',
+                              'graph max / bare chain max, same run'))
         figures.append(Figure(f'{name}.cpu_graph', _cpu(graph, GRAPH_NODES), '% of one core',
                               '<= 100', 'acquisition + activation + MSK + driver (psutil)'))
         figures.append(Figure(f'{name}.cpu_simulated_hardware', _cpu(graph, HARDWARE),
