@@ -147,7 +147,19 @@ def test_bus_server_killed_can_fault(loop, repeat):
                 WATCHDOG + SCHEDULING)
     assert vsem.last_state().safe_state
     loop.wait_diagnosed(DRIVER_STATUS, 'can', t_kill)
-    response = vsem.set_enabled(True)
-    assert not response.success and 'CAN bus closed' in response.message
+    # a frame the driver sends can find the bus gone before its frame reader, which lags the bus
+    # on a busy machine, does: until the reader's verdict ("CAN bus closed") the refusal is
+    # "CAN frames cannot be sent" (a fresh-clone run saw that one)
+    refusals = []
+    deadline = time.monotonic() + 2.0
+    while not refusals or ('CAN bus closed' not in refusals[-1]
+                           and time.monotonic() < deadline):
+        response = vsem.set_enabled(True)
+        assert not response.success, response.message
+        refusals.append(response.message)
+        vsem.spin_until(lambda: False, 0.1)
+    assert 'CAN bus closed' in refusals[-1], refusals
+    assert all('CAN bus closed' in text or 'CAN frames cannot be sent' in text
+               for text in refusals), refusals
     assert vsem.spin_until(lambda: 'CAN bus lost' in loop.graph.log('vsem_sim_node'), 5.0)
     loop.assert_frames_within_limits()
