@@ -374,7 +374,11 @@ def test_recording_holds_the_session(session):
     (session.tmp / 'screen_recording.txt').write_text(session.screen('one'))  # README's picture
     session.keys('one', 'r')
     session.wait_screen('one', r'bag_record exited with 0: bag_record: wrote')
-    session.wait_screen('one', r'recording: off')
+    # its own recording is over (no "REC trial_one"); "another bag_record" is shown while the ROS
+    # graph still lists a bag_record node: a fresh-clone run saw one listed for over a minute
+    # after the console's own bag_record had exited with 0
+    session.wait_screen('one', r'recording: (off|on \(another bag_record on the graph\))')
+    assert not re.search(r'REC trial_one', session.screen('one'))
     bag = session.record_dir / 'trial_one'
     info = bagio.bag_info(bag)
     stamps: dict[str, list[int]] = {}
