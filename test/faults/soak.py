@@ -34,7 +34,7 @@ from emg_ankle_msgs.msg import AnkleTorque  # noqa: E402
 from fault_loop import (LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM, WATCHDOG,  # noqa: E402
                         ClosedLoop)
 from rosgraph import ProcessDied, RosGraph, next_domain_id  # noqa: E402
-from vsem_harness import COUPLING, PROTOCOL, QOS, Vsem  # noqa: E402
+from vsem_harness import COUPLING, QOS, Vsem  # noqa: E402
 
 from vsem_driver import protocol as proto  # noqa: E402
 
@@ -43,7 +43,6 @@ FAULTS = ('silence', 'corrupt', 'fault_bits', 'bus_off', 'intruder', 'nan_comman
 INTERVAL_S = (2.0, 5.0)      # seeded random time between faults
 KEEP_FRAMES_S = 10.0         # frames older than this are checked and forgotten
 SAFE_STATE_TIMEOUT_S = 3.0   # a fault without safe state within this is "missed"
-TORQUE_ID = PROTOCOL.torque_command.arbitration_id
 # (node, counter of its /diagnostics): messages lost or withheld along the loop
 LOSS_COUNTERS = (('activation_node', 'lost_packets'), ('msk_node', 'commands_withheld_stale_angle'))
 
@@ -73,10 +72,9 @@ class Soak:
     def scan(self, keep: float = KEEP_FRAMES_S) -> None:
         """Check every torque frame not yet checked; forget frames older than ``keep`` s."""
         recorder = self.vsem.recorder
-        new = [(t, m) for t, m in recorder.frames
-               if t > self._scanned_to and m.arbitration_id == TORQUE_ID]
-        for t, message in new:
-            frame = proto.decode(PROTOCOL, message)
+        new = [(t, frame) for t, frame in recorder.of(proto.TorqueCommand, self._scanned_to)
+               if t > self._scanned_to]
+        for t, frame in new:
             self.torque_frames += 1
             if abs(frame.torque) > LIMITS.max_torque + TORQUE_QUANTUM:
                 self.over_limit += 1
