@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 # QoS of in-test subscriptions: reliable and deep enough that a test never drops a message.
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -33,6 +35,12 @@ REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
 # e.g. a CAN silence latched 199 ms after the last device frame) and for the recorder's own
 # delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
 SCHEDULING = 0.1
+# The driver's configured parameters (config/vsem_driver.yaml), from which the bounds derive: the
+# command watchdog and the period of its timeout checks, s.
+DRIVER_PARAMETERS = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
+    'vsem_driver_node']['ros__parameters']
+WATCHDOG = DRIVER_PARAMETERS['safety']['command_timeout']
+TICK = 1.0 / DRIVER_PARAMETERS['tick_rate']
 
 # Domain ids 1..100 (Fast DDS ports stay valid there). Each id in use is reserved with an
 # exclusive lock on a file of a machine-wide folder, so test runs that share the machine (a

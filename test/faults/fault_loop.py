@@ -19,17 +19,14 @@ import time
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from emg_ankle_msgs.msg import AnkleTorque
-from rosgraph import CONFIG, PROBE_QOS, SCHEDULING  # noqa: F401 (SCHEDULING: the suite's)
+from rosgraph import CONFIG, DRIVER_PARAMETERS, PROBE_QOS
+from rosgraph import SCHEDULING, TICK, WATCHDOG  # noqa: F401 (the suite's bounds, re-exported)
 
 from vsem_driver import protocol as proto
 from vsem_driver.safety import SafetyLimits
 
-DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
-    'ros__parameters']
 SIM = yaml.safe_load((CONFIG / 'vsem_sim.yaml').read_text())['vsem_sim_node']['ros__parameters']
-LIMITS = SafetyLimits(**DRIVER['safety'])
-WATCHDOG = LIMITS.command_timeout
-TICK = 1.0 / DRIVER['tick_rate']
+LIMITS = SafetyLimits(**DRIVER_PARAMETERS['safety'])
 HOST_HEARTBEAT_TIMEOUT = SIM['host_heartbeat_timeout']
 STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
 TORQUE_QUANTUM = proto.Protocol().scales.torque / 2

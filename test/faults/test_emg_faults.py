@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import String
 
@@ -19,13 +18,11 @@ from emg_ankle_control import synthetic
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_msgs.msg import AnkleTorque, MuscleActivation
-from rosgraph import CONFIG, PROBE_QOS
+from rosgraph import CONFIG, DRIVER_PARAMETERS, PROBE_QOS
 from vsem_harness import COUPLING
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
-DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
-    'ros__parameters']
-MAX_TORQUE = DRIVER['safety']['max_torque']
+MAX_TORQUE = DRIVER_PARAMETERS['safety']['max_torque']
 CONTROLLERS = ('msk_node', 'activation_node', 'emg_acquisition_node')
 
 

@@ -157,7 +157,7 @@ def test_bus_server_killed_can_fault(loop, repeat):
         response = vsem.set_enabled(True)
         assert not response.success, response.message
         refusals.append(response.message)
-        vsem.spin_until(lambda: False, 0.1)
+        vsem.spin(0.1)
     assert 'CAN bus closed' in refusals[-1], refusals
     assert all('CAN bus closed' in text or 'CAN frames cannot be sent' in text
                for text in refusals), refusals

@@ -140,16 +140,18 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
     state at once, no latched fault) and, once the device hears it again, enables the motor
     again without an operator: the person does not feel the ankle go limp for good."""
     loop, vsem = shared_loop, shared_loop.vsem
+    clears: list[float] = []   # when each injection was cleared
 
     def deaf_for_a_while() -> float:
         t = vsem.inject('deaf')
         vsem.spin(DEAF_S)
         vsem.inject('clear')
+        clears.append(time.monotonic())
         return t
     _wait_no_stall_in_window(loop)
     t_inject = _inject_while_driving(loop, deaf_for_a_while,
                                      before_retry=lambda: _wait_no_stall_in_window(loop))
-    t_clear = t_inject + DEAF_S
+    t_clear = clears[-1]
 
     def deaf_statuses():
         return [t for t, f in vsem.recorder.of(proto.DeviceStatus, t_inject)

@@ -16,20 +16,15 @@ import time
 
 import psutil
 import pytest
-import yaml
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING
+from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG
 from vsem_harness import COUPLING
 from vsem_driver import protocol as proto
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 PARAMS = str(CONFIG / 'msk_params.yaml')
-DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())['vsem_driver_node'][
-    'ros__parameters']
-WATCHDOG = DRIVER['safety']['command_timeout']
-TICK = 1.0 / DRIVER['tick_rate']
 
 
 def _start_controller(graph):
