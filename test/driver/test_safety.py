@@ -454,6 +454,24 @@ def test_motor_reported_off_once_the_device_confirmed_it_on_latches_at_once():
     assert_safe(supervisor.on_device_status(t_off, False, 0), interface.FAULT_MOTOR_OFF)
 
 
+def test_enable_while_active_changes_nothing():
+    """A second enable (the console's arm while the driver is active) keeps the motor enabled
+    and the torque where it is. Re-arming switched the motor off for a command period, and the
+    device's status frames across that gap ("on" sent before it read the "off", then "off")
+    latched FAULT_MOTOR_OFF 16 ms after the arm (a console test of a fresh-clone run)."""
+    supervisor = enabled_supervisor()
+    assert _drive(supervisor, 0.0, 0.1, motor_on=True).enable
+    sent = supervisor.on_command(0.1, 5.0).torque_to_send
+    assert sent == 5.0
+    granted, text = supervisor.request_enable(0.102)
+    assert granted and 'already active' in text
+    assert supervisor.mode is Mode.ACTIVE
+    assert supervisor.tick(0.103).enable
+    assert supervisor.on_command(0.104, 5.0).torque_to_send == sent   # no ramp from zero
+    output = _drive(supervisor, 0.11, 0.3, motor_on=True)
+    assert output.enable and not output.faults
+
+
 def test_motor_reported_on_while_active_is_no_fault():
     supervisor = enabled_supervisor()
     assert _drive(supervisor, 0.0, 1.0, motor_on=True).enable

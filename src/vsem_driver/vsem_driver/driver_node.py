@@ -50,7 +50,7 @@ from .interface import (ANKLE_JOINT, EVENT_QOS, SERVICE_SET_ENABLED, STREAM_QOS,
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import run_node
-from .safety import SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
+from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .session import DeviceSession, Report
 from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
@@ -337,13 +337,14 @@ class VsemDriverNode(LifecycleNode):
                             Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
 
     def _request_enable(self, now: float) -> tuple[bool, str]:
-        """Enable through the supervisor (under the lock); granted: the sequence starts anew.
+        """Enable through the supervisor (under the lock); re-armed: the sequence starts anew
+        (an enable while the driver is active changes nothing, the sequence check included).
 
         Refused for good once the relay that publishes the node's state has died."""
         if self._relay.lost:
             return False, f'refused: {self._relay.lost} (restart the driver)'
         granted, text = self._supervisor.request_enable(now)
-        if granted and self._verifier is not None:
+        if granted and self._supervisor.mode is Mode.ARMED and self._verifier is not None:
             self._verifier.reset()
         self._apply(now, self._supervisor.tick(now))
         return granted, text

@@ -560,12 +560,19 @@ class SafetySupervisor:
     def request_enable(self, t: float) -> tuple[bool, str]:
         """Enable request: clears the latched faults if no cause persists, mode ``ARMED``.
 
+        While ``ACTIVE`` with no fault it changes nothing: the motor stays enabled and the
+        torque goes on. (Re-arming would switch the motor off for a command period and back on,
+        and a status frame the device sent before it read the "off" would then confirm the
+        new enable, so the "off" after it would latch ``FAULT_MOTOR_OFF``.)
+
         Returns
         -------
         (bool, str)
             Whether it was granted, and why not (or what happens next).
         """
         self._check_timeouts(t)
+        if self.mode is Mode.ACTIVE and self._faults == 0:
+            return True, 'already active: the motor is enabled and follows the torque commands'
         causes = self.persisting_causes(t)
         if causes:
             return False, 'enable refused: ' + '; '.join(causes)
