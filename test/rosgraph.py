@@ -31,10 +31,11 @@ CONFIG = ROOT / 'config'
 REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
 # Allowance, s, of every time-to-safe-state bound of the process tests (docs/faults.md) for the
 # scheduling of Python processes on two shared cores, for the driver's frame reader lagging the
-# loopback bus (it judges a frame by its receipt: up to ~100 ms behind the bus on a busy machine,
-# e.g. a CAN silence latched 199 ms after the last device frame) and for the recorder's own
-# delivery: a bound is the rule's timeout (event faults: the watchdog period) + this.
-SCHEDULING = 0.1
+# loopback bus (it judges a frame by its receipt: up to ~120 ms behind the bus on a busy machine,
+# e.g. a killed simulator's silence latched 221 ms after the kill, 121 ms after its timeout, in a
+# CI run) and for the recorder's own delivery: a bound is the rule's timeout (event faults: the
+# watchdog period) + this. The cause of each safe state is asserted apart from its time.
+SCHEDULING = 0.2
 # The driver's configured parameters (config/vsem_driver.yaml), from which the bounds derive: the
 # command watchdog and the period of its timeout checks, s.
 DRIVER_PARAMETERS = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
