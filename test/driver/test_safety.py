@@ -181,6 +181,22 @@ def test_stall_that_recovers_resumes_from_zero_at_the_rate_limit():
     assert supervisor.stalls_in_window == 1
 
 
+def test_stall_count_falls_back_to_zero_once_the_window_has_passed():
+    """``stalls_in_window`` (on ``/diagnostics``) counts the stalls of the last
+    ``ride_through_window``, not every stall since the last one that was counted."""
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.2)
+    t += LIMITS.command_timeout + 2 * TICK   # one stall, ridden through
+    feed_device(supervisor, t)
+    assert_stalled(supervisor.tick(t))
+    stall_onset = t
+    assert supervisor.stalls_in_window == 1
+    t = run_commands(supervisor, t, LIMITS.ride_through_window - (t - stall_onset) - 0.05)
+    assert supervisor.stalls_in_window == 1   # still within the window
+    t = run_commands(supervisor, t, 0.1)
+    assert supervisor.stalls_in_window == 0
+
+
 def test_device_stream_stall_rides_through_and_resumes_with_fresh_commands():
     supervisor = enabled_supervisor()
     t = run_commands(supervisor, 0.0, 0.2)

@@ -262,7 +262,8 @@ class SafetySupervisor:
         self._angle: float | None = None
         self._velocity = 0.0
         self._wall_in_use = False            # the torque last sent held a wall torque
-        self._stall: tuple[int, str] | None = None   # (fault bit, text) being ridden through
+        # (fault bit, text, onset) of the stall being ridden through
+        self._stall: tuple[int, str, float] | None = None
         self._stall_onsets: deque[float] = deque()
         self.stale_commands_dropped = 0      # commands queued during a stall, never sent
         self._device_fault_bits = 0
@@ -284,8 +285,13 @@ class SafetySupervisor:
 
     @property
     def stalls_in_window(self) -> int:
-        """Stalls ridden through within the last ``ride_through_window``."""
+        """Stalls ridden through within the ``ride_through_window`` before the last check."""
         return len(self._stall_onsets)
+
+    def _forget_old_stalls(self, t: float) -> None:
+        """Drop the stall onsets older than ``ride_through_window`` at ``t``."""
+        while self._stall_onsets and t - self._stall_onsets[0] > self.limits.ride_through_window:
+            self._stall_onsets.popleft()
 
     def _latch(self, bit: int, text: str) -> None:
         if not self._faults & bit:
@@ -325,6 +331,7 @@ class SafetySupervisor:
 
     def _check_timeouts(self, t: float) -> None:
         limits = self.limits
+        self._forget_old_stalls(t)
         silences = self._silences(t)
         if self.mode is Mode.ACTIVE and silences:
             self._begin_stall(t, silences[0][0], silences[0][1])
@@ -333,9 +340,9 @@ class SafetySupervisor:
                 if t - last > limits.ride_through_max_stall:
                     self._latch(bit, f'{text}: longer than ride_through_max_stall = '
                                      f'{limits.ride_through_max_stall:g} s, latched')
-            if self._device_deaf() and t - self._stall_onsets[-1] > limits.ride_through_max_stall:
+            if self._device_deaf() and t - self._stall[2] > limits.ride_through_max_stall:
                 self._latch(FAULT_MOTOR_OFF, f'the device reports a host heartbeat timeout for '
-                                             f'{1e3 * (t - self._stall_onsets[-1]):.0f} ms: '
+                                             f'{1e3 * (t - self._stall[2]):.0f} ms: '
                                              f'longer than ride_through_max_stall = '
                                              f'{limits.ride_through_max_stall:g} s, latched')
         else:   # DISABLED, ARMED: a silent device latches (enable is refused while it lasts)
@@ -352,8 +359,7 @@ class SafetySupervisor:
         """A stream stalled while ``ACTIVE``: ride through (safe state, no fault), or latch when
         ``ride_through_count`` stalls happened within ``ride_through_window`` already."""
         limits = self.limits
-        while self._stall_onsets and t - self._stall_onsets[0] > limits.ride_through_window:
-            self._stall_onsets.popleft()
+        self._forget_old_stalls(t)
         count = len(self._stall_onsets) + 1
         if count > limits.ride_through_count:
             self._latch(bit, f'{text}: stall {count} within {limits.ride_through_window:g} s '
@@ -364,7 +370,7 @@ class SafetySupervisor:
         self._sent_torque = 0.0
         self._stall = (bit, f'riding through: {text} (stall {count} of '
                             f'{limits.ride_through_count} allowed within '
-                            f'{limits.ride_through_window:g} s)')
+                            f'{limits.ride_through_window:g} s)', t)
 
     def _send_limited(self, t: float) -> None:
         """The next torque to send: the command with the soft range of motion, saturated to
