@@ -16,18 +16,21 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from vsem_driver.interface import (  # noqa: F401 (the graph's names, imported from here)
-    ANKLE_JOINT, DRIVER_NODE, EVENT_QOS, NS_PER_S, SERVICE_SET_ENABLED, STREAM_QOS,
+    ANKLE_JOINT, DRIVER_NODE, EVENT_QOS, NS_PER_S, SERVICE_SET_ENABLED, SIM_NODE, STREAM_QOS,
     TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS, TOPIC_INTACT_JOINT_STATES,
     TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND,
-    ankle_joint_state, ankle_sample, driver_name, full_name, ns_to_stamp, stamp_to_ns)
+    ankle_joint_state, ankle_sample, driver_name, full_name, ns_to_stamp, stamp_age_s,
+    stamp_to_ns)
 
 TOPIC_RAW_EMG = '/emg/raw'
 TOPIC_ACTIVATION = '/emg/activation'
 TOPIC_MSK_STATE = '/msk/state'
 TOPIC_INTACT_GRF = '/intact/grf'
+EMG_ACQUISITION_NODE = 'emg_acquisition_node'
 ACTIVATION_NODE = 'activation_node'
+MSK_NODE = 'msk_node'
 #: The control nodes of the graph, in the order of the data path.
-GRAPH_NODES = ('emg_acquisition_node', ACTIVATION_NODE, 'msk_node', DRIVER_NODE)
+GRAPH_NODES = (EMG_ACQUISITION_NODE, ACTIVATION_NODE, MSK_NODE, DRIVER_NODE)
 # private name of the activation node (``~/``: under the node's name)
 SERVICE_CALIBRATE_MVC = '~/calibrate_mvc'
 

@@ -20,6 +20,7 @@ from .command_auth import (  # noqa: F401 (the one import point of command signi
 
 # -- names ---------------------------------------------------------------------------------------
 DRIVER_NODE = 'vsem_driver_node'
+SIM_NODE = 'vsem_sim_node'
 TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
 TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
 TOPIC_PROSTHESIS_JOINT_STATES = '/prosthesis/joint_states'
@@ -43,6 +44,22 @@ def full_name(node: str, private_name: str) -> str:
 def driver_name(private_name: str) -> str:
     """The full name of a private (``~/``) topic or service of the driver."""
     return full_name(DRIVER_NODE, private_name)
+
+
+# -- the driver's /diagnostics status -------------------------------------------------------------
+DRIVER_STATUS_NAME = f'{DRIVER_NODE}: prosthesis'
+# the keys of its values (docs/safety.md); the console reads them back
+KEY_DRIVER_FAULTS = 'driver_faults'
+KEY_DEVICE_FAULTS = 'device_faults'
+KEY_DEVICE_ENABLED = 'device_enabled'
+KEY_COMMANDED_TORQUE = 'commanded_torque'
+KEY_COMMAND_PUBLISHERS = 'command_publishers'
+KEY_COMMANDS_AUTHENTICATED = 'commands_authenticated'
+KEY_STALE_COMMANDS_DROPPED = 'stale_commands_dropped'
+KEY_MESSAGES_DROPPED_UNPUBLISHED = 'messages_dropped_unpublished'
+KEY_STALLS_IN_WINDOW = 'stalls_in_window'
+KEY_STALE_COMMANDS_DROPPED_AFTER_STALL = 'stale_commands_dropped_after_stall'
+COMMAND_PUBLISHERS_SEPARATOR = ', '
 
 
 # -- QoS -----------------------------------------------------------------------------------------
@@ -72,6 +89,11 @@ NS_PER_S = 1_000_000_000
 def stamp_to_ns(stamp) -> int:
     """A ``builtin_interfaces/Time`` (``sec``, ``nanosec``) in integer nanoseconds."""
     return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def stamp_age_s(stamp, now_ns: int) -> float:
+    """How long before ``now_ns`` (integer ns, same clock) ``stamp`` was, in seconds."""
+    return (now_ns - stamp_to_ns(stamp)) / NS_PER_S
 
 
 def ns_to_stamp(nanoseconds: int, time_type=None):
