@@ -1,9 +1,10 @@
 # ROS 2 parameters of vsem_driver_node (docs/safety.md, docs/vsem_protocol.md).
 #   vsem_driver_node --ros-args --params-file config/vsem_driver.yaml
 # Floats must be written with a decimal point (ROS parameter types are strict).
-# This file is for the simulated VSeM / demo (loopback bus, autostart). For the real device use
-# can_interface: socketcan, can_channel: can0, autostart: false (enable through the lifecycle
-# services and ~/set_enabled).
+# The bus below is the simulated VSeM's loopback bus (scripts/start_graph.sh --sim sets its port);
+# for the real device scripts/start_graph.sh passes config/vsem_driver_device.yaml (socketcan
+# can0) after this file. autostart: true configures and activates once the device is heard; with
+# false the driver waits for the lifecycle services and ~/set_enabled.
 vsem_driver_node:
   ros__parameters:
     can_interface: remote                   # socketcan | remote (loopback server) | virtual
@@ -20,8 +21,9 @@ vsem_driver_node:
     command_key_file: ''                    # '' = commands not authenticated; else a 0600 key file (same as msk_node's)
     command_max_age: 1.0                    # s, with a key: largest |now - header.stamp| accepted
     publish_command_latency: false         # true: ~/command_latency, s from EMG stamp to torque frame sent
-    # Timeouts are sized for Python processes on a shared, loaded computer (stalls of 50-100 ms
-    # were seen on the 2-core test machine); on a dedicated host they can be halved.
+    # Timeouts are sized for Python processes on a shared, loaded computer, where a process can
+    # stall for 50-100 ms (a 2-core machine running the whole graph); on a dedicated host they
+    # can be halved.
     safety:
       max_torque: 120.0                     # N*m, saturation of the torque sent (+-)
       command_limit: 400.0                  # N*m, |command| above: rejected + FAULT_INVALID_COMMAND

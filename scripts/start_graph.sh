@@ -8,14 +8,18 @@
 # Usage: scripts/start_graph.sh [--sim] [--no-acquisition] [--params FILE] [--graph FILE]
 #                               [--driver FILE] [--sim-config FILE] [--log-dir DIR]
 #                               [--set NODE:NAME:=VALUE ...]
-#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (can0),
-#                     worn by the simulated person (config/vsem_sim_weight_bearing.yaml)
+#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (without
+#                     --sim: socketcan can0, config/vsem_driver_device.yaml), worn by the
+#                     simulated person (config/vsem_sim_weight_bearing.yaml)
 #   --free-foot       with --sim: nobody wears it (no human coupling: the foot hangs free)
 #   --no-acquisition  no acquisition node: EMG comes from `bag_play` / `ros2 bag play`
 #   --params FILE     model parameters, read by activation and MSK (default config/msk_params.yaml;
 #                     with --sim and the acquisition node: config/msk_params_synthetic_subject.yaml,
 #                     Table I with the MVC of the synthetic EMG the acquisition plays)
 #   --graph FILE      node settings (default config/graph.yaml)
+#   --driver FILE     driver parameters (default config/vsem_driver.yaml, + the device bus)
+#   --sim-config FILE simulator parameters (default config/vsem_sim.yaml)
+#   --log-dir DIR     the nodes' logs (default log/graph)
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
 #                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
 # Works the same on an apt-installed ROS 2 Jazzy with the workspace built by colcon.
@@ -28,6 +32,7 @@ SIM=0 ACQUISITION=1 FREE_FOOT=0
 PARAMS=
 GRAPH=$ROOT/config/graph.yaml
 DRIVER=$ROOT/config/vsem_driver.yaml
+DEVICE_BUS=$ROOT/config/vsem_driver_device.yaml
 SIM_CONFIG=$ROOT/config/vsem_sim.yaml
 WEIGHT_BEARING=$ROOT/config/vsem_sim_weight_bearing.yaml
 PROTOCOL=$ROOT/config/vsem_protocol.yaml
@@ -35,16 +40,20 @@ LOG_DIR=$ROOT/log/graph
 EXTRA=()
 while [ $# -gt 0 ]; do
   case "$1" in
+    --params|--graph|--driver|--sim-config|--log-dir|--set)
+      [ $# -ge 2 ] || { echo "start_graph.sh: $1 needs a value (see --help)" >&2; exit 2; } ;;
+  esac
+  case "$1" in
     --sim) SIM=1 ;;
     --free-foot) FREE_FOOT=1 ;;
     --no-acquisition) ACQUISITION=0 ;;
     --params) PARAMS=$2; shift ;;
     --graph) GRAPH=$2; shift ;;
-    --driver) DRIVER=$2; shift ;;
+    --driver) DRIVER=$2; DEVICE_BUS=; shift ;;
     --sim-config) SIM_CONFIG=$2; shift ;;
     --log-dir) LOG_DIR=$2; shift ;;
     --set) EXTRA+=("$2"); shift ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "start_graph.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -53,7 +62,10 @@ if [ -z "$PARAMS" ]; then
   PARAMS=$ROOT/config/msk_params.yaml
   [ $SIM -eq 1 ] && [ $ACQUISITION -eq 1 ] && PARAMS=$ROOT/config/msk_params_synthetic_subject.yaml
 fi
-for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "$WEIGHT_BEARING"; do
+DRIVER_FILES=(--params-file "$DRIVER")
+[ $SIM -eq 0 ] && [ -n "$DEVICE_BUS" ] && DRIVER_FILES+=(--params-file "$DEVICE_BUS")
+for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "$WEIGHT_BEARING" "$SIM_CONFIG" \
+    ${DEVICE_BUS:+"$DEVICE_BUS"}; do
   [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
 done
 mkdir -p "$LOG_DIR"
@@ -149,7 +161,7 @@ if [ $SIM -eq 1 ]; then
     "${COUPLING[@]}" --params-file "$OVERLAY"
   NODES+=(vsem_sim_node)
 fi
-start vsem_driver_node vsem_driver vsem_driver_node --ros-args --params-file "$DRIVER" \
+start vsem_driver_node vsem_driver vsem_driver_node --ros-args "${DRIVER_FILES[@]}" \
   --params-file "$OVERLAY"
 for node in msk_node activation_node; do
   start $node emg_ankle_control $node --ros-args --params-file "$PARAMS" --params-file "$GRAPH" \

@@ -1,6 +1,6 @@
-"""Smoke test of the benchmarks: every figure is computed and the JSON has the schema; the two
-process benchmarks of this folder (``bench_driver.py``, ``bench_transport.py``) run and print
-their figures.
+"""Smoke test of the benchmarks: every figure is computed and the JSON has the schema; the
+driver-path and loopback-transport benchmarks (``python -m emg_ankle_control.bench.driver``,
+``... .bench.can_transport``) run and print their figures.
 
 Short runs (a small slice of the trials, live runs of a few seconds); no timing assertions.
 """
@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -102,7 +102,7 @@ def test_transport_stall_benchmark_measures_both_transports(monkeypatch):
     processes for both transport settings and reports a duration for every run; only the
     LOCALHOST setting maps Fast DDS's shared memory, the project's profile does not."""
     from emg_ankle_control.bench import transport
-    monkeypatch.setenv('EMG_ANKLE_BENCH_DOMAIN', str(next_domain_id()))
+    monkeypatch.setenv(live.DOMAIN_ENV, str(next_domain_id()))
     lines = []
     results = transport.run(['localhost', 'profile'], runs=1, seconds=3.0,
                             progress=lines.append)
@@ -114,19 +114,20 @@ def test_transport_stall_benchmark_measures_both_transports(monkeypatch):
         assert 0 < run['p999_ms'] <= run['max_ms']
 
 
-def _run_script(name: str, *args: str) -> str:
-    script = Path(__file__).resolve().parent / name
-    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True,
-                          timeout=120)
+def _run_benchmark(module: str, *args: str) -> str:
+    """``python -m emg_ankle_control.bench.MODULE ARGS`` on a ROS domain of its own; its output."""
+    done = subprocess.run([sys.executable, '-m', f'emg_ankle_control.bench.{module}', *args],
+                          capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, **{live.DOMAIN_ENV: str(next_domain_id())}))
     assert done.returncode == 0, done.stdout + done.stderr
     return done.stdout
 
 
 @pytest.mark.timeout(150)
 def test_driver_path_benchmark_prints_its_figures():
-    """bench_driver.py (docs/benchmarks.md): every command of the stream reaches a torque frame
+    """bench.driver (docs/benchmarks.md): every command of the stream reaches a torque frame
     and both latencies are measured."""
-    out = _run_script('bench_driver.py', '--seconds', '2', '--rate', '200')
+    out = _run_benchmark('driver', '--seconds', '2', '--rate', '200')
     published, frames = map(int, re.search(
         r'commands published after the enable frame (\d+), torque frames (\d+)', out).groups())
     assert published > 0 and frames > 0, out
@@ -136,9 +137,9 @@ def test_driver_path_benchmark_prints_its_figures():
 
 @pytest.mark.timeout(150)
 def test_loopback_transport_benchmark_prints_its_figures():
-    """bench_transport.py (docs/vsem_protocol.md): each client receives the other's frames and
+    """bench.can_transport (docs/vsem_protocol.md): each client receives the other's frames and
     the recorder both streams, with latencies."""
-    out = _run_script('bench_transport.py', '--seconds', '2')
+    out = _run_benchmark('can_transport', '--seconds', '2')
     rows = re.findall(r'(client 0x\w+|recorder) <- (0x\w+): (\d+)/(\d+) frames', out)
     assert {(who, source) for who, source, _, _ in rows} == {
         ('client 0x110', '0x020'), ('client 0x020', '0x110'),

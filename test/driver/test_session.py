@@ -13,7 +13,8 @@ import pytest
 from vsem_driver import interface
 from vsem_driver import protocol as proto
 from vsem_driver.safety import SafetyLimits, SafetySupervisor
-from vsem_driver.session import DeviceSession, Report
+from vsem_driver.interface import FAULT_CAN, FAULT_WATCHDOG
+from vsem_driver.session import DeviceSession, Report, fault_text, stall_text
 
 PROTOCOL = proto.Protocol()
 LIMITS = SafetyLimits()
@@ -76,7 +77,8 @@ def test_the_first_output_sends_the_safe_state(pair):
 def test_a_command_enables_with_a_heartbeat_first_then_sends_torque(pair):
     session, device = pair
     enabled(session, device)
-    session.apply(0.001, session.supervisor.on_command(0.001, 2.0, 0.001))
+    report = session.apply(0.001, session.supervisor.on_command(0.001, 2.0, 0.001))
+    assert report.torque_frame_sent
     frames = device.received()
     assert [type(f) for f in frames] == [proto.HostHeartbeat, proto.EnableCommand,
                                          proto.TorqueCommand]
@@ -169,3 +171,8 @@ def test_a_failed_send_latches_the_can_fault_and_the_closed_session_sends_nothin
     session.close()
     session.tick(1.0)
     assert device.received() == []
+
+
+def test_the_texts_of_the_safe_state():
+    assert fault_text(FAULT_WATCHDOG | FAULT_CAN, 'why') == 'safe state: watchdog|can: why'
+    assert stall_text('no command for 250 ms') == 'safe state, not latched: no command for 250 ms'

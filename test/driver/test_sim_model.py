@@ -1,4 +1,5 @@
-"""Tests of vsem_driver.sim_model: the simulated prosthesis dynamics, its sensors, its firmware."""
+"""Tests of vsem_driver.sim_model: the simulated prosthesis dynamics, its sensors, its firmware,
+the device on its bus (frame schedule, fault injection)."""
 from __future__ import annotations
 
 import math
@@ -8,8 +9,11 @@ import pytest
 
 from vsem_driver import interface
 from vsem_driver import protocol as proto
-from vsem_driver.sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParameters,
-                                   SimulatedFirmware, SimulatedVsem, human_coupling_torque)
+from vsem_driver.sim_model import (MAX_CATCH_UP_S, SENSOR_CURRENT_RANGE, SENSOR_TORQUE_RANGE,
+                                   SENSOR_VELOCITY_RANGE, FaultInjection, HumanCoupling,
+                                   IntactJoint, SimParameterError, SimParameters,
+                                   SimulatedDevice, SimulatedFirmware, SimulatedVsem,
+                                   human_coupling_torque, parse_fault)
 
 PARAMS = SimParameters()
 
@@ -215,3 +219,140 @@ def test_firmware_resynchronises_after_a_host_timeout_even_when_a_heartbeat_come
     firmware.on_host_frame(1.0, proto.HostHeartbeat(5), 0)
     assert firmware.on_host_frame(1.0, proto.TorqueCommand(1.0, 51), 0) == ''
     assert firmware.latched_bits == 0
+
+
+# -- the device on its bus ------------------------------------------------------------------------
+PROTOCOL = proto.Protocol()
+NORMAL = FaultInjection()
+
+
+def device() -> SimulatedDevice:
+    return SimulatedDevice(PROTOCOL, SimulatedVsem(PARAMS), HOST_TIMEOUT)
+
+
+def decoded(messages) -> list:
+    return [proto.decode(PROTOCOL, message) for message in messages]
+
+
+def host(dev: SimulatedDevice, t: float, *frames, faults: FaultInjection = NORMAL) -> list[str]:
+    return [dev.on_host_message(t, proto.encode(PROTOCOL, frame), faults) for frame in frames]
+
+
+def test_the_first_cycle_sends_every_frame_then_state_and_loadcell_each_cycle():
+    dev = device()
+    first = decoded(dev.cycle(10.0, NORMAL))
+    assert [type(f) for f in first] == [proto.DeviceState, proto.DeviceLoadcell,
+                                        proto.DeviceStatus, proto.DeviceHeartbeat]
+    assert [f.counter for f in first] == [0, 0, 0, 0]
+    second = decoded(dev.cycle(10.0 + dev.period, NORMAL))
+    assert [type(f) for f in second] == [proto.DeviceState, proto.DeviceLoadcell]
+    assert [f.counter for f in second] == [1, 1]
+
+
+def test_status_and_heartbeat_frames_keep_their_rates():
+    dev = device()
+    seconds, t, frames = 1.0, 0.0, []
+    while t < seconds - 1e-9:
+        frames += decoded(dev.cycle(t, NORMAL))
+        t += dev.period
+    for frame_type, spec in ((proto.DeviceState, PROTOCOL.device_state),
+                             (proto.DeviceStatus, PROTOCOL.device_status),
+                             (proto.DeviceHeartbeat, PROTOCOL.device_heartbeat)):
+        count = sum(isinstance(f, frame_type) for f in frames)
+        assert count == pytest.approx(spec.rate_hz * seconds, abs=1), frame_type
+
+
+def test_the_cycle_integrates_to_the_present_and_skips_a_long_gap():
+    dev = device()
+    dev.cycle(0.0, NORMAL)
+    dev.cycle(0.01, NORMAL)
+    assert dev.model.time == pytest.approx(0.01, abs=PARAMS.step)
+    dev.cycle(5.0, NORMAL)   # 5 s late: only MAX_CATCH_UP_S is caught up
+    assert dev.model.time == pytest.approx(0.01 + MAX_CATCH_UP_S, abs=PARAMS.step)
+
+
+def test_next_cycle_keeps_the_period_and_does_not_rush_after_a_late_cycle():
+    dev = device()
+    dev.cycle(0.0, NORMAL)
+    assert dev.next_cycle(0.0001) == pytest.approx(dev.period)
+    assert dev.next_cycle(1.0) == pytest.approx(1.0 - dev.period)   # late: from now on
+
+
+def test_the_sensor_readings_are_clipped_to_the_sensor_ranges():
+    dev = device()
+    dev.model.velocity = 10 * SENSOR_VELOCITY_RANGE
+    dev.model.motor_torque = 10 * SENSOR_CURRENT_RANGE * PARAMS.torque_constant
+    dev.model.motor_angle = 2.0   # series element torque 1200 - 300 (damping) N*m
+    state, loadcell = decoded(dev.cycle(0.0, NORMAL))[:2]
+    assert state.velocity == pytest.approx(SENSOR_VELOCITY_RANGE, abs=0.01)
+    assert loadcell.torque == pytest.approx(SENSOR_TORQUE_RANGE, abs=0.1)
+    assert loadcell.current == pytest.approx(SENSOR_CURRENT_RANGE, abs=0.1)
+
+
+def test_the_firmware_enables_on_host_frames_and_reports_it():
+    dev = device()
+    assert host(dev, 0.0, proto.HostHeartbeat(0), proto.EnableCommand(True),
+                proto.TorqueCommand(5.0, 0)) == ['', '', '']
+    status = decoded(dev.cycle(0.0, NORMAL))[2]
+    assert status.enabled and status.fault_bits == 0 and not status.host_timeout
+    assert dev.firmware.reference == 5.0
+
+
+def test_silence_sends_nothing_but_the_model_runs():
+    dev = device()
+    silent = NORMAL.injected('silence')
+    assert dev.cycle(0.0, silent) == []
+    assert dev.cycle(0.01, silent) == []
+    assert dev.model.time > 0.0
+    frames = decoded(dev.cycle(0.01 + dev.period, NORMAL))
+    assert [f.counter for f in frames[:2]] == [0, 0]   # no counter advanced while silent
+
+
+def test_corrupt_sends_state_frames_one_byte_short():
+    dev = device()
+    state, loadcell = dev.cycle(0.0, NORMAL.injected('corrupt'))[:2]
+    assert len(state.data) == proto.frame_length(proto.DeviceState) - 1
+    with pytest.raises(proto.FrameLengthError):
+        proto.decode(PROTOCOL, state)
+    assert isinstance(proto.decode(PROTOCOL, loadcell), proto.DeviceLoadcell)
+
+
+def test_deaf_misses_every_host_frame():
+    dev = device()
+    deaf = NORMAL.injected('deaf')
+    host(dev, 0.0, proto.HostHeartbeat(0), proto.EnableCommand(True), faults=deaf)
+    assert not dev.firmware.enabled
+    assert not dev.firmware.host_alive(0.0)
+
+
+def test_injected_fault_bits_are_reported_and_switch_the_motor_off():
+    dev = device()
+    host(dev, 0.0, proto.HostHeartbeat(0), proto.EnableCommand(True))
+    status = decoded(dev.cycle(0.0, NORMAL.injected('fault_bits:0x8')))[2]
+    assert status.fault_bits == 8 and not status.enabled
+
+
+def test_motor_off_switches_the_motor_off_once():
+    dev = device()
+    host(dev, 0.0, proto.HostHeartbeat(0), proto.EnableCommand(True))
+    faults = NORMAL.injected('motor_off')
+    assert faults.switch_off and faults.mode == 'normal'
+    dev.cycle(0.0, faults)
+    assert not dev.firmware.enabled
+    assert not faults.taken().switch_off
+    host(dev, 0.01, proto.HostHeartbeat(1), proto.EnableCommand(True))
+    dev.cycle(0.01, faults.taken())
+    assert dev.firmware.enabled
+
+
+def test_fault_injection_texts():
+    assert parse_fault(' ') == ('', None)
+    assert parse_fault('clear') == ('normal', 0)
+    assert parse_fault('fault_bits:0x10') == ('', 16)
+    faults = NORMAL.injected('corrupt').injected('fault_bits:3')
+    assert (faults.mode, faults.bits) == ('corrupt', 3)
+    assert NORMAL.injected('') == NORMAL
+    assert faults.injected('clear') == NORMAL
+    for text in ('fault_bits:0', 'fault_bits:x', 'fault_bits:65536', 'loud'):
+        with pytest.raises(SimParameterError, match='inject_fault'):
+            parse_fault(text)

@@ -17,8 +17,6 @@ def test_velocity_sign_flips():
 
 
 @given(st.floats(-3.0, 3.0))
-def test_round_trips(angle):
-    theta = conventions.model_angle_from_clinical(angle)
-    assert np.isclose(conventions.clinical_from_model_angle(theta), angle)
+def test_degrees_round_trip(angle):
     assert np.isclose(conventions.radians_from_degrees(conventions.degrees_from_radians(angle)),
                       angle)

@@ -16,13 +16,15 @@
 | ``clear`` | every fault off |
 
 ``saturate`` adds the offset step so that about half the samples sit on the rail however weak
-the EMG is at that moment (x 100 alone left a quiet channel below the rail).
+the EMG is at that moment (x 100 alone leaves a quiet channel below the rail).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from vsem_driver.interface import NS_PER_S
 
 KINDS = ('flat', 'saturate', 'mains', 'nan', 'drop', 'reorder', 'clock_jump', 'clear')
 MAINS_AMPLITUDE = 5e-3  # V
@@ -70,7 +72,7 @@ class EmgFaultInjector:
         except ValueError:
             raise FaultCommandError(f'inject_fault {text!r}: {value!r} is not a number') from None
         if kind == 'clock_jump':
-            self._clock_offset += round(amount * 1e9)
+            self._clock_offset += round(amount * NS_PER_S)
         elif kind in ('nan', 'drop', 'reorder'):
             if not 0 < amount <= 100000:
                 raise FaultCommandError(f'inject_fault {text!r}: N must be in (0, 100000]')
@@ -78,7 +80,7 @@ class EmgFaultInjector:
         else:
             if not 0 < amount <= 3600:
                 raise FaultCommandError(f'inject_fault {text!r}: seconds must be in (0, 3600]')
-            self._until[kind] = now + round(amount * 1e9)
+            self._until[kind] = now + round(amount * NS_PER_S)
         return f'{kind}:{value}'
 
     def _active(self, kind: str, stamp: int) -> bool:
@@ -103,7 +105,7 @@ class EmgFaultInjector:
             block = np.clip(block * SATURATION_GAIN + self.saturation,
                             -self.saturation, self.saturation)
         if self._active('mains', packet.stamp):
-            t = (packet.stamp * 1e-9) + np.arange(block.shape[1]) / self.sample_rate
+            t = packet.stamp / NS_PER_S + np.arange(block.shape[1]) / self.sample_rate
             block = block + MAINS_AMPLITUDE * np.sin(2 * np.pi * self.mains_frequency * t)
         if self._take('nan'):
             block[0, 0], block[-1, -1] = np.nan, np.inf

@@ -23,6 +23,8 @@ PACKAGE = 'emg_ankle_control'
 MESSAGES_PACKAGE = 'emg_ankle_msgs'
 ROOT_ENV = 'EMG_ANKLE_ROOT'
 START_GRAPH = Path('scripts') / 'start_graph.sh'
+#: The real treadmill walking trial (OpenSim files, its SOURCE.md and LICENSE), in data_dir().
+REAL_WALKING_TRIAL = 'ceinms-rt-subject06-walk36'
 _HOW = (f'set {ROOT_ENV} to the emg-ankle checkout (source scripts/env.sh) or source the '
         'workspace\'s install/setup.bash')
 
@@ -119,10 +121,10 @@ def start_graph_script() -> Path:
     return workspace_dir() / START_GRAPH
 
 
-def executable(name: str) -> Path:
-    """The installed console script ``name`` of this package in :func:`workspace_dir`
-    (``install/emg_ankle_control/lib/emg_ankle_control/NAME``, what ``ros2 run`` runs)."""
-    path = workspace_dir() / 'install' / PACKAGE / 'lib' / PACKAGE / name
+def executable(name: str, package: str = PACKAGE) -> Path:
+    """The installed console script ``name`` of ``package`` in :func:`workspace_dir`
+    (``install/PACKAGE/lib/PACKAGE/NAME``, what ``ros2 run`` runs)."""
+    path = workspace_dir() / 'install' / package / 'lib' / package / name
     if not path.is_file():
         raise ResourceError(f'{path} is not installed: run scripts/setup.sh (or colcon build)')
     return path

@@ -2,8 +2,9 @@
 
 The device side (the torque command, the prosthesis state, the ankle joint, QoS, stamps, fault
 bits, command signing) is the driver's interface, :mod:`vsem_driver.interface`, re-exported
-here; this module adds the EMG side: its topics, channels, the message type of every topic, and
-the conversions between the EMG messages and arrays.
+here; this module adds the EMG side: its nodes, topics, channels and run-time parameters, the
+message type and QoS of every topic, the activation node's EMG-quality status text, and the
+conversions between the EMG messages (``EmgSamples``, ``MuscleActivation``) and arrays.
 
 ROS-free: the conversions work on duck-typed messages (rclpy's or ``rosbags``'), so the offline
 tools import this module without rclpy. docs/architecture.md lists what each topic carries.
@@ -11,13 +12,14 @@ tools import this module without rclpy. docs/architecture.md lists what each top
 from __future__ import annotations
 
 import array
+import math
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
 from vsem_driver.interface import (  # noqa: F401 (the graph's names, imported from here)
-    ANKLE_JOINT, DRIVER_NODE, EVENT_QOS, NS_PER_S, SERVICE_SET_ENABLED, SIM_NODE, STREAM_QOS,
-    TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS, TOPIC_INTACT_JOINT_STATES,
+    ANKLE_JOINT, CONTROLLER_NODE, DRIVER_NODE, EVENT_QOS, NS_PER_S, SERVICE_SET_ENABLED, SIM_NODE,
+    STREAM_QOS, StreamQos, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS, TOPIC_INTACT_JOINT_STATES,
     TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND,
     ankle_joint_state, ankle_sample, driver_name, full_name, ns_to_stamp, stamp_age_s,
     stamp_to_ns)
@@ -28,11 +30,19 @@ TOPIC_MSK_STATE = '/msk/state'
 TOPIC_INTACT_GRF = '/intact/grf'
 EMG_ACQUISITION_NODE = 'emg_acquisition_node'
 ACTIVATION_NODE = 'activation_node'
-MSK_NODE = 'msk_node'
+# the driver's controller node: the one node it allows to command torque by default
+MSK_NODE = CONTROLLER_NODE
 #: The control nodes of the graph, in the order of the data path.
 GRAPH_NODES = (EMG_ACQUISITION_NODE, ACTIVATION_NODE, MSK_NODE, DRIVER_NODE)
+# the recorder (``bag_record``): the console shows whether it is on the graph
+BAG_RECORD_NODE = 'bag_record'
 # private name of the activation node (``~/``: under the node's name)
 SERVICE_CALIBRATE_MVC = '~/calibrate_mvc'
+# private name of the EMG acquisition node: EMG faults to inject (std_msgs/String; tests only)
+TOPIC_INJECT_EMG_FAULT = '~/inject_fault'
+# run-time parameters of the MSK node (the console sets them)
+PARAMETER_TORQUE_SCALE = 'torque_scale'
+PARAMETER_MAX_ANGLE_AGE = 'max_angle_age'
 
 DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
 PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'
@@ -53,6 +63,41 @@ TOPIC_TYPES = {
     TOPIC_INTACT_GRF: WRENCH_TYPE,
     TOPIC_DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+#: The QoS of every topic of :data:`TOPIC_TYPES`: the streams keep-last 1000, the status events
+#: the ROS default depth (:mod:`vsem_driver.interface`).
+TOPIC_QOS: dict[str, StreamQos] = {
+    topic: EVENT_QOS if topic == TOPIC_DIAGNOSTICS else STREAM_QOS for topic in TOPIC_TYPES}
+
+
+def monitor_qos_profile():
+    """The rclpy ``QoSProfile`` of a monitor's subscription (the operator console): best
+    effort, keep-last 50, so a slow or stopped monitor never holds back a publisher of the loop
+    (rclpy is imported here, not by the module)."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      history=HistoryPolicy.KEEP_LAST)
+
+
+# -- the activation node's EMG-quality status ----------------------------------------------------
+QUALITY_SEPARATOR = '; '
+QUALITY_CHANNEL_SEPARATOR = ': '
+
+
+def quality_message(problems: Iterable[tuple[str, str]]) -> str:
+    """The activation node's ``/diagnostics`` message of the current EMG quality problems,
+    ``(text, channel)`` pairs: ``'<text>: <channel>'``, sorted, joined by ``'; '``."""
+    return QUALITY_SEPARATOR.join(sorted(f'{text}{QUALITY_CHANNEL_SEPARATOR}{channel}'
+                                         for text, channel in problems))
+
+
+def quality_problems(message: str) -> list[tuple[str, str]]:
+    """The ``(text, channel)`` pairs of a :func:`quality_message` (none in another message)."""
+    problems = []
+    for part in message.split(QUALITY_SEPARATOR):
+        text, separator, channel = part.rpartition(QUALITY_CHANNEL_SEPARATOR)
+        if separator:
+            problems.append((text, channel))
+    return problems
 
 
 # -- EmgSamples <-> arrays -----------------------------------------------------------------------
@@ -110,15 +155,77 @@ def emg_message(message_type, header, sequence: int, sample_rate: float,
                         is_envelope=bool(is_envelope), data=sequence_of(block.reshape(-1)))
 
 
+def sample_offset_ns(k: int, sample_rate: float) -> int:
+    """Time (ns) from sample 0 to sample ``k`` of a stream of ``sample_rate`` Hz: k / rate."""
+    return round(k * NS_PER_S / sample_rate)
+
+
 def sample_time_ns(msg, k: int) -> int:
     """Acquisition time (ns) of sample ``k`` of a packet (``EmgSamples`` or
     ``MuscleActivation``): its stamp + k / sample_rate."""
-    return stamp_to_ns(msg.header.stamp) + round(k * NS_PER_S / msg.sample_rate)
+    return stamp_to_ns(msg.header.stamp) + sample_offset_ns(k, msg.sample_rate)
 
 
 def packet_duration_ns(msg) -> int:
     """Time (ns) from a packet's first sample to the first sample of the next packet."""
-    return round(msg.samples_per_channel * NS_PER_S / msg.sample_rate)
+    return sample_offset_ns(msg.samples_per_channel, msg.sample_rate)
+
+
+def packets_due(t0: int, now: int, sample_rate: float, n: int) -> int:
+    """How many packets of ``n`` samples of a stream whose sample 0 is acquired at ``t0`` (ns)
+    are complete at ``now`` (ns): packet j ends at sample (j + 1) n - 1."""
+    return math.floor(((now - t0) * 1e-9 * sample_rate + 1) / n + 1e-9)
+
+
+# -- MuscleActivation <-> arrays -----------------------------------------------------------------
+#: The series of a ``MuscleActivation`` (fields ``<series>_<muscle>``), in the order of
+#: :func:`activation_arrays`: the envelope e, the neural activation u (eq. 1), the activation a
+#: (eq. 2).
+ACTIVATION_SERIES = ('envelope', 'neural', 'activation')
+#: The muscles of a ``MuscleActivation``, in the order of the rows of its arrays.
+ACTIVATION_MUSCLES = ('dorsiflexor', 'plantarflexor')
+
+
+class ActivationPacketError(ValueError):
+    """A ``MuscleActivation`` message of which an array does not hold ``samples_per_channel``
+    samples (at least one)."""
+
+
+def activation_message(message_type, header, sequence: int, sample_rate: float,
+                       envelope: np.ndarray, neural: np.ndarray, activation: np.ndarray,
+                       sequence_of: Callable[[np.ndarray], object] = float64_sequence):
+    """A ``MuscleActivation`` message of one packet: ``envelope``, ``neural`` and ``activation``
+    each (2, n), row 0 the dorsiflexor, row 1 the plantarflexor; ``header.stamp`` the
+    acquisition time of the first sample.
+
+    ``sequence_of`` makes a float64[] field of the message type (as in :func:`emg_message`)."""
+    series = [np.asarray(values, dtype=np.float64) for values in (envelope, neural, activation)]
+    n = series[0].shape[-1]
+    for name, values in zip(ACTIVATION_SERIES, series):
+        if values.shape != (len(ACTIVATION_MUSCLES), n):
+            raise ActivationPacketError(f'{name} has shape {values.shape}, expected '
+                                        f'({len(ACTIVATION_MUSCLES)}, {n})')
+    fields = {f'{name}_{muscle}': sequence_of(row)
+              for name, values in zip(ACTIVATION_SERIES, series)
+              for muscle, row in zip(ACTIVATION_MUSCLES, values)}
+    return message_type(header=header, sequence=sequence, sample_rate=float(sample_rate),
+                        samples_per_channel=n, **fields)
+
+
+def activation_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The envelope, neural activation and activation of a ``MuscleActivation`` message, each
+    (2, samples_per_channel), row 0 the dorsiflexor, row 1 the plantarflexor."""
+    n = msg.samples_per_channel
+    arrays = []
+    for name in ACTIVATION_SERIES:
+        rows = [np.asarray(getattr(msg, f'{name}_{muscle}'), dtype=float)
+                for muscle in ACTIVATION_MUSCLES]
+        if n < 1 or any(row.shape != (n,) for row in rows):
+            raise ActivationPacketError(
+                f'{name}_* hold {[row.size for row in rows]} samples, expected '
+                f'samples_per_channel = {n} (at least 1)')
+        arrays.append(np.stack(rows))
+    return arrays[0], arrays[1], arrays[2]
 
 
 # -- the ankle of a series of JointState messages ------------------------------------------------

@@ -167,7 +167,8 @@ class CommandVerifier:
         if self._last_sequence is not None and sequence <= self._last_sequence:
             raise CommandAuthError(f'torque command #{sequence} replayed: sequence is not above '
                                    f'the last accepted #{self._last_sequence}')
-        age = (now_ns - stamp_ns) * 1e-9
+        from .interface import ns_age_s   # here: interface imports this module
+        age = ns_age_s(stamp_ns, now_ns)
         if abs(age) > self.max_age:
             raise StaleCommandError(f'torque command #{sequence} stamp is {age:+.3f} s old: '
                                     f'allowed is [-{self.max_age:g}, {self.max_age:g}] s')

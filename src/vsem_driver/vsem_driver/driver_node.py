@@ -43,41 +43,23 @@ from sensor_msgs.msg import JointState
 from . import protocol as proto
 from .command_auth import (CommandAuthError, CommandPublisherCheck, CommandVerifier,
                            PublisherVerdict, StaleCommandError, check_max_age, load_key)
-from .interface import (ANKLE_JOINT, EVENT_QOS, SERVICE_SET_ENABLED, STREAM_QOS,
-                        TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_JOINT_STATES,
-                        TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_joint_state,
-                        describe_faults, stamp_to_ns)
+from .interface import (
+    ANKLE_JOINT, COMMAND_PUBLISHERS_SEPARATOR, CONTROLLER_NODE, DRIVER_NODE, DRIVER_STATUS_NAME,
+    EVENT_QOS, KEY_COMMAND_PUBLISHERS, KEY_COMMANDED_TORQUE, KEY_COMMANDS_AUTHENTICATED,
+    KEY_DEVICE_ENABLED, KEY_DEVICE_FAULTS, KEY_DRIVER_FAULTS, KEY_MESSAGES_DROPPED_UNPUBLISHED,
+    KEY_STALE_COMMANDS_DROPPED, KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, KEY_STALLS_IN_WINDOW,
+    SERVICE_SET_ENABLED, STREAM_QOS, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
+    TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_joint_state,
+    SAFETY_PARAMETER_GROUP, describe_faults, safety_parameter, stamp_age_s, stamp_to_ns)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import run_node
 from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
-from .session import DeviceSession, Report
+from .session import DeviceSession, Report, fault_text, stall_text
 from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
 
 DIAGNOSTICS_PERIOD_S = 1.0
-
-_SAFETY_DESCRIPTIONS = {
-    'max_torque': 'saturation of the torque sent, N*m',
-    'command_limit': 'commands with |torque| above this are rejected and latched, N*m',
-    'max_torque_rate': 'rate limit of the torque sent, N*m/s',
-    'command_timeout': 'watchdog: longest time without a fresh command while enabled, s',
-    'min_ankle_angle': 'range of motion, lower limit, rad (clinical, + dorsiflexion)',
-    'max_ankle_angle': 'range of motion, upper limit, rad (clinical, + dorsiflexion)',
-    'device_heartbeat_timeout': 'longest time without a device heartbeat frame, s',
-    'state_timeout': 'longest time without a device state frame, s',
-    'motor_enable_timeout': 'longest time the device may report its motor off once enabled, s',
-    'soft_limit_margin': 'width of the virtual wall inside each end of the range of motion, rad',
-    'soft_limit_stiffness': 'spring of the virtual wall, N*m/rad',
-    'soft_limit_damping': 'damper of the virtual wall (toward the limit only), N*m*s/rad',
-    'soft_limit_lookahead': 'the wall acts on the angle predicted this far ahead, s',
-    'ride_through_count': 'stream stalls ridden through within ride_through_window; the next '
-                          'one latches (0: every stall latches)',
-    'ride_through_window': 'window of the stall count, s',
-    'ride_through_max_stall': 'a stream silent longer than this latches, s',
-    'resume_command_age': 'after a stall only a command stamped at most this long ago resumes '
-                          'the torque (older ones are dropped), s',
-}
 
 PARAMETERS = {
     **BUS_PARAMETERS,
@@ -85,9 +67,10 @@ PARAMETERS = {
     'autostart_timeout': (5.0, 'autostart waits this long for the device before giving up, s'),
     'tick_rate': (200.0, 'rate of the watchdog / timeout checks, Hz; its period must be at most '
                          'a quarter of every timeout'),
-    'allowed_command_publishers': (['msk_node'], 'nodes allowed to publish /ankle/torque_command '
-                                                 '(msk_node or /namespace/node); any other '
-                                                 'publisher: FAULT_UNAUTHORISED, safe state'),
+    'allowed_command_publishers': ([CONTROLLER_NODE], f'nodes allowed to publish '
+                                                      f'{TOPIC_TORQUE_COMMAND} ({CONTROLLER_NODE} '
+                                                      f'or /namespace/node); any other publisher: '
+                                                      f'FAULT_UNAUTHORISED, safe state'),
     'command_publisher_grace': (0.5, 'a publisher whose node name is not discovered yet is '
                                      'waited for this long (its commands are held), s'),
     'command_key_file': ('', 'shared key authenticating the commands (HMAC-SHA256 in '
@@ -98,7 +81,7 @@ PARAMETERS = {
     'publish_command_latency': (False, 'publish ~/command_latency (std_msgs/Float64, s): the time '
                                        'from a command\'s header.stamp (EMG acquisition) to the '
                                        'return of bus.send() of its torque frame (benchmarks)'),
-    **dataclass_table(SafetyLimits, 'safety', _SAFETY_DESCRIPTIONS),
+    **dataclass_table(SafetyLimits, SAFETY_PARAMETER_GROUP),
 }
 
 
@@ -106,7 +89,7 @@ class VsemDriverNode(LifecycleNode):
     """The lifecycle driver: torque commands in, CAN frames out, device state published."""
 
     def __init__(self, **kwargs):
-        super().__init__('vsem_driver_node', **kwargs)
+        super().__init__(DRIVER_NODE, **kwargs)
         declare_parameters(self, PARAMETERS)
         # Guards the supervisor and the session between the executor and the reader thread.
         self._lock = threading.RLock()
@@ -147,7 +130,7 @@ class VsemDriverNode(LifecycleNode):
     # -- parameters --------------------------------------------------------------------------
     def _limits(self, overrides=None) -> SafetyLimits:
         return SafetyLimits(**group(values(self, [n for n in PARAMETERS if n.startswith(
-            'safety.')], overrides), 'safety'))
+            safety_parameter(''))], overrides), SAFETY_PARAMETER_GROUP))
 
     def _command_checks(self, overrides=None):
         """(CommandPublisherCheck, CommandVerifier or None) of the parameters."""
@@ -167,7 +150,7 @@ class VsemDriverNode(LifecycleNode):
             self._limits(overrides)
             self._command_checks(overrides)
         except SafetyLimitsError as error:
-            return SetParametersResult(successful=False, reason=f'safety.{error}')
+            return SetParametersResult(successful=False, reason=safety_parameter(str(error)))
         except CommandAuthError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if self._bus_open:
@@ -327,14 +310,13 @@ class VsemDriverNode(LifecycleNode):
             if refusal:
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
-            counter = self._session.torque_counter
-            stamp = stamp_to_ns(msg.header.stamp)   # 0: not stamped
-            age = (self.get_clock().now().nanoseconds - stamp) * 1e-9 if stamp else None
-            self._apply(now, self._supervisor.on_command(now, msg.torque, age))
-            frame_sent = self._session.torque_counter != counter
-        if frame_sent and self._publish_latency:
-            self._relay.put('latency',
-                            Float64(data=(self.get_clock().now().nanoseconds - stamp) * 1e-9))
+            stamped = stamp_to_ns(msg.header.stamp) != 0   # 0: not stamped
+            age = stamp_age_s(msg.header.stamp, self.get_clock().now().nanoseconds) \
+                if stamped else None
+            report = self._apply(now, self._supervisor.on_command(now, msg.torque, age))
+        if report.torque_frame_sent and self._publish_latency:
+            self._relay.put('latency', Float64(data=stamp_age_s(
+                msg.header.stamp, self.get_clock().now().nanoseconds)))
 
     def _request_enable(self, now: float) -> tuple[bool, str]:
         """Enable through the supervisor (under the lock); re-armed: the sequence starts anew
@@ -419,9 +401,11 @@ class VsemDriverNode(LifecycleNode):
                                                            bus_closed=True))
         self._publish_state()
 
-    def _apply(self, now: float, output: TorqueOutput) -> None:
+    def _apply(self, now: float, output: TorqueOutput) -> Report:
         """Make the device do what ``output`` says (:meth:`DeviceSession.apply`), and say so."""
-        self._report(self._session.apply(now, output))
+        report = self._session.apply(now, output)
+        self._report(report)
+        return report
 
     def _report(self, report: Report) -> None:
         logger = self.get_logger()
@@ -468,14 +452,14 @@ class VsemDriverNode(LifecycleNode):
         session = self._session
         output = session.output
         status = DiagnosticStatus()
-        status.name = 'vsem_driver_node: prosthesis'
+        status.name = DRIVER_STATUS_NAME
         status.hardware_id = 'vsem'
         if output.faults:
             status.level = DiagnosticStatus.ERROR
-            status.message = f'safe state: {describe_faults(output.faults)}: {output.text}'
+            status.message = fault_text(output.faults, output.text)
         elif output.stall:
             status.level = DiagnosticStatus.WARN
-            status.message = f'safe state, not latched: {output.stall}'
+            status.message = stall_text(output.stall)
         elif output.safe_state:
             status.level = DiagnosticStatus.WARN
             mode = self._supervisor.mode.value
@@ -484,17 +468,18 @@ class VsemDriverNode(LifecycleNode):
             status.level = DiagnosticStatus.OK
             status.message = 'enabled'
         status.values = [
-            KeyValue(key='driver_faults', value=describe_faults(output.faults)),
-            KeyValue(key='device_faults', value=session.protocol.describe_device_faults(
+            KeyValue(key=KEY_DRIVER_FAULTS, value=describe_faults(output.faults)),
+            KeyValue(key=KEY_DEVICE_FAULTS, value=session.protocol.describe_device_faults(
                 session.status.fault_bits)),
-            KeyValue(key='device_enabled', value=str(session.status.enabled)),
-            KeyValue(key='commanded_torque', value=f'{session.commanded_torque:.3f}'),
-            KeyValue(key='command_publishers', value=', '.join(self._command_publishers)),
-            KeyValue(key='commands_authenticated', value=str(self._verifier is not None)),
-            KeyValue(key='stale_commands_dropped', value=str(self._stale_commands)),
-            KeyValue(key='messages_dropped_unpublished', value=str(self._relay.dropped)),
-            KeyValue(key='stalls_in_window', value=str(self._supervisor.stalls_in_window)),
-            KeyValue(key='stale_commands_dropped_after_stall', value=str(
+            KeyValue(key=KEY_DEVICE_ENABLED, value=str(session.status.enabled)),
+            KeyValue(key=KEY_COMMANDED_TORQUE, value=f'{session.commanded_torque:.3f}'),
+            KeyValue(key=KEY_COMMAND_PUBLISHERS,
+                     value=COMMAND_PUBLISHERS_SEPARATOR.join(self._command_publishers)),
+            KeyValue(key=KEY_COMMANDS_AUTHENTICATED, value=str(self._verifier is not None)),
+            KeyValue(key=KEY_STALE_COMMANDS_DROPPED, value=str(self._stale_commands)),
+            KeyValue(key=KEY_MESSAGES_DROPPED_UNPUBLISHED, value=str(self._relay.dropped)),
+            KeyValue(key=KEY_STALLS_IN_WINDOW, value=str(self._supervisor.stalls_in_window)),
+            KeyValue(key=KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, value=str(
                 self._supervisor.stale_commands_dropped)),
         ]
         array = DiagnosticArray()

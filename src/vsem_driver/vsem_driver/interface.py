@@ -21,6 +21,9 @@ from .command_auth import (  # noqa: F401 (the one import point of command signi
 # -- names ---------------------------------------------------------------------------------------
 DRIVER_NODE = 'vsem_driver_node'
 SIM_NODE = 'vsem_sim_node'
+# the node that publishes the torque commands (emg_ankle_control's msk_node): the one node the
+# driver allows to command torque by default (parameter allowed_command_publishers)
+CONTROLLER_NODE = 'msk_node'
 TOPIC_TORQUE_COMMAND = '/ankle/torque_command'
 TOPIC_PROSTHESIS_STATE = '/prosthesis/state'
 TOPIC_PROSTHESIS_JOINT_STATES = '/prosthesis/joint_states'
@@ -44,6 +47,16 @@ def full_name(node: str, private_name: str) -> str:
 def driver_name(private_name: str) -> str:
     """The full name of a private (``~/``) topic or service of the driver."""
     return full_name(DRIVER_NODE, private_name)
+
+
+# the driver's safety limits are the parameters ``safety.<SafetyLimits field>``
+SAFETY_PARAMETER_GROUP = 'safety'
+
+
+def safety_parameter(field: str) -> str:
+    """The driver's parameter name of a :class:`~vsem_driver.safety.SafetyLimits` field,
+    e.g. ``safety.max_torque``."""
+    return f'{SAFETY_PARAMETER_GROUP}.{field}'
 
 
 # -- the driver's /diagnostics status -------------------------------------------------------------
@@ -91,9 +104,14 @@ def stamp_to_ns(stamp) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
+def ns_age_s(stamp_ns: int, now_ns: int) -> float:
+    """How long before ``now_ns`` the time ``stamp_ns`` was (integer ns, same clock), in s."""
+    return (now_ns - stamp_ns) / NS_PER_S
+
+
 def stamp_age_s(stamp, now_ns: int) -> float:
     """How long before ``now_ns`` (integer ns, same clock) ``stamp`` was, in seconds."""
-    return (now_ns - stamp_to_ns(stamp)) / NS_PER_S
+    return ns_age_s(stamp_to_ns(stamp), now_ns)
 
 
 def ns_to_stamp(nanoseconds: int, time_type=None):

@@ -2,8 +2,9 @@
 
 Parameters are declared from tables ``name: (default, description)``; a parameter group that
 mirrors a frozen dataclass (``safety.*`` -> :class:`~vsem_driver.safety.SafetyLimits`,
-``model.*`` -> :class:`~vsem_driver.sim_model.SimParameters`) is declared from the dataclass
-defaults, so the defaults live in one place.
+``model.*`` -> :class:`~vsem_driver.sim_model.SimParameters`) is declared from the dataclass's
+fields (default and description, :mod:`~vsem_driver.parameter_fields`), so each lives in one
+place.
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from .parameter_fields import description
+
 
 def declare_parameters(node: Node, table: dict[str, tuple[Any, str]]) -> None:
     """Declare every parameter of ``table`` (``name: (default, description)``) on ``node``."""
@@ -20,10 +23,10 @@ def declare_parameters(node: Node, table: dict[str, tuple[Any, str]]) -> None:
         node.declare_parameter(name, default, ParameterDescriptor(description=description))
 
 
-def dataclass_table(cls, prefix: str, descriptions: dict[str, str]) -> dict[str, tuple[Any, str]]:
-    """Parameter table ``prefix.field: (default, description)`` of a dataclass's fields."""
-    return {f'{prefix}.{item.name}': (item.default, descriptions[item.name])
-            for item in fields(cls)}
+def dataclass_table(cls, prefix: str) -> dict[str, tuple[Any, str]]:
+    """Parameter table ``prefix.field: (default, description)`` of a dataclass's
+    :func:`~vsem_driver.parameter_fields.bounded` fields."""
+    return {f'{prefix}.{item.name}': (item.default, description(item)) for item in fields(cls)}
 
 
 def values(node: Node, names, overrides: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -166,7 +166,8 @@ class Protocol:
 def protocol_from_dict(data: dict, source: str = 'protocol') -> Protocol:
     """Build a :class:`Protocol` from the parsed YAML mapping (layout of vsem_protocol.yaml)."""
     if not isinstance(data, dict):
-        raise ProtocolConfigError(f'{source}: the file must hold a mapping, got {type(data).__name__}')
+        raise ProtocolConfigError(f'{source}: the file must hold a mapping, got '
+                                  f'{type(data).__name__}')
     _reject_unknown(data, {'byte_order', 'extended_id', 'frames', 'scales', 'device_fault_bits'},
                     source)
     frames = data.get('frames', {}) or {}
@@ -339,7 +340,8 @@ def _to_raw(protocol: Protocol, name: str, field_name: str, code: str, kind: str
         return raw
     if kind == 'bool':
         if value not in (0, 1):
-            raise ValueRangeError(f'{_label(protocol, name)}: {field_name} = {value!r} is not a bool')
+            raise ValueRangeError(f'{_label(protocol, name)}: {field_name} = {value!r} is not '
+                                  f'a bool')
         return int(value)
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ValueRangeError(

@@ -21,6 +21,7 @@ from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -79,10 +80,15 @@ def run_node(factory: Callable[[], Node], args=None) -> int:
     With rclpy's handler the context went away under a running callback, whose next
     ``publish()`` failed with a FATAL log and a stack trace ("publisher's context is invalid").
 
-    A ``NodeConfigurationError`` raised while building the node is printed as one line on
-    stderr (no traceback) and the process exits with status 2.
+    A ``NodeConfigurationError`` raised while building the node, or arguments rcl refuses (a
+    parameter file that is missing or not YAML), are printed as one line on stderr (no
+    traceback) and the process exits with status 2.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as error:   # e.g. a --params-file that is missing or not YAML
+        print(f'error: {error}', file=sys.stderr)
+        return 2
     stop = threading.Event()
     for stop_signal in (signal.SIGINT, signal.SIGTERM):
         signal.signal(stop_signal, lambda signum, frame: stop.set())

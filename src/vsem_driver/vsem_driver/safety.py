@@ -33,37 +33,16 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from .interface import (FAULT_CAN, FAULT_DEVICE, FAULT_HEARTBEAT, FAULT_INVALID_COMMAND,
                         FAULT_MOTOR_OFF, FAULT_RANGE_OF_MOTION, FAULT_STALE_STATE,
                         FAULT_UNAUTHORISED, FAULT_WATCHDOG, describe_faults)
+from .parameter_fields import bounded, check_ranges
 
 
 class SafetyLimitsError(ValueError):
     """A safety limit is outside its allowed range; the message names field, value and range."""
-
-
-# field: (unit, low, high, low inclusive) -- the allowed range of each limit
-_RANGES = {
-    'max_torque': ('N*m', 0.0, 500.0, False),
-    'command_limit': ('N*m', 0.0, 2000.0, False),
-    'max_torque_rate': ('N*m/s', 0.0, 100000.0, False),
-    'command_timeout': ('s', 0.0, 5.0, False),
-    'min_ankle_angle': ('rad', -math.pi / 2, 0.0, True),
-    'max_ankle_angle': ('rad', 0.0, math.pi / 2, False),
-    'device_heartbeat_timeout': ('s', 0.0, 5.0, False),
-    'state_timeout': ('s', 0.0, 5.0, False),
-    'motor_enable_timeout': ('s', 0.0, 5.0, False),
-    'soft_limit_margin': ('rad', 0.0, 0.5, False),
-    'soft_limit_stiffness': ('N*m/rad', 0.0, 5000.0, True),
-    'soft_limit_damping': ('N*m*s/rad', 0.0, 100.0, True),
-    'soft_limit_lookahead': ('s', 0.0, 0.2, True),
-    'ride_through_count': ('', 0, 100, True),
-    'ride_through_window': ('s', 0.0, 3600.0, False),
-    'ride_through_max_stall': ('s', 0.0, 10.0, False),
-    'resume_command_age': ('s', 0.0, 5.0, False),
-}
 
 
 @dataclass(frozen=True)
@@ -110,35 +89,55 @@ class SafetyLimits:
         torque (older ones, queued during the stall, are never sent), s.
     """
 
-    max_torque: float = 120.0
-    command_limit: float = 400.0
-    max_torque_rate: float = 2000.0
-    command_timeout: float = 0.2
-    min_ankle_angle: float = -0.52
-    max_ankle_angle: float = 0.35
-    device_heartbeat_timeout: float = 0.2
-    state_timeout: float = 0.1
-    motor_enable_timeout: float = 0.5
-    soft_limit_margin: float = 0.1
-    soft_limit_stiffness: float = 200.0
-    soft_limit_damping: float = 2.0
-    soft_limit_lookahead: float = 0.01
-    ride_through_count: int = 2
-    ride_through_window: float = 10.0
-    ride_through_max_stall: float = 1.0
-    resume_command_age: float = 0.1
+    max_torque: float = bounded(
+        120.0, 'N*m', 0.0, 500.0, 'saturation of the torque sent, N*m', low_inclusive=False)
+    command_limit: float = bounded(
+        400.0, 'N*m', 0.0, 2000.0,
+        'commands with |torque| above this are rejected and latched, N*m', low_inclusive=False)
+    max_torque_rate: float = bounded(
+        2000.0, 'N*m/s', 0.0, 100000.0, 'rate limit of the torque sent, N*m/s',
+        low_inclusive=False)
+    command_timeout: float = bounded(
+        0.2, 's', 0.0, 5.0, 'watchdog: longest time without a fresh command while enabled, s',
+        low_inclusive=False)
+    min_ankle_angle: float = bounded(
+        -0.52, 'rad', -math.pi / 2, 0.0,
+        'range of motion, lower limit, rad (clinical, + dorsiflexion)')
+    max_ankle_angle: float = bounded(
+        0.35, 'rad', 0.0, math.pi / 2,
+        'range of motion, upper limit, rad (clinical, + dorsiflexion)', low_inclusive=False)
+    device_heartbeat_timeout: float = bounded(
+        0.2, 's', 0.0, 5.0, 'longest time without a device heartbeat frame, s',
+        low_inclusive=False)
+    state_timeout: float = bounded(
+        0.1, 's', 0.0, 5.0, 'longest time without a device state frame, s', low_inclusive=False)
+    motor_enable_timeout: float = bounded(
+        0.5, 's', 0.0, 5.0,
+        'longest time the device may report its motor off once enabled, s', low_inclusive=False)
+    soft_limit_margin: float = bounded(
+        0.1, 'rad', 0.0, 0.5,
+        'width of the virtual wall inside each end of the range of motion, rad',
+        low_inclusive=False)
+    soft_limit_stiffness: float = bounded(
+        200.0, 'N*m/rad', 0.0, 5000.0, 'spring of the virtual wall, N*m/rad')
+    soft_limit_damping: float = bounded(
+        2.0, 'N*m*s/rad', 0.0, 100.0,
+        'damper of the virtual wall (toward the limit only), N*m*s/rad')
+    soft_limit_lookahead: float = bounded(
+        0.01, 's', 0.0, 0.2, 'the wall acts on the angle predicted this far ahead, s')
+    ride_through_count: int = bounded(
+        2, '', 0, 100, 'stream stalls ridden through within ride_through_window; the next one '
+                       'latches (0: every stall latches)')
+    ride_through_window: float = bounded(
+        10.0, 's', 0.0, 3600.0, 'window of the stall count, s', low_inclusive=False)
+    ride_through_max_stall: float = bounded(
+        1.0, 's', 0.0, 10.0, 'a stream silent longer than this latches, s', low_inclusive=False)
+    resume_command_age: float = bounded(
+        0.1, 's', 0.0, 5.0, 'after a stall only a command stamped at most this long ago resumes '
+                            'the torque (older ones are dropped), s', low_inclusive=False)
 
     def __post_init__(self):
-        for item in fields(self):
-            value = getattr(self, item.name)
-            unit, low, high, low_inclusive = _RANGES[item.name]
-            ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
-                  and math.isfinite(value) and value <= high
-                  and (value >= low if low_inclusive else value > low))
-            if not ok:
-                bracket = '[' if low_inclusive else '('
-                raise SafetyLimitsError(f'{item.name} = {value!r} {unit} is outside '
-                                        f'{bracket}{low:g}, {high:g}] {unit}')
+        check_ranges(self, SafetyLimitsError)
         if self.command_limit < self.max_torque:
             raise SafetyLimitsError(
                 f'command_limit = {self.command_limit:g} N*m is outside [max_torque = '

@@ -27,14 +27,27 @@ from .safety import SafetySupervisor, TorqueOutput
 class Report:
     """What a session call changed: ``logs`` ``(level, text)`` with level ``'info'``,
     ``'warning'`` or ``'error'``; ``publish``: the state and diagnostics changed (a stall, a
-    fault); ``state_frame``: a device state frame came in."""
+    fault); ``state_frame``: a device state frame came in; ``torque_frame_sent``: the output's
+    torque frame (``TorqueOutput.torque_frame``) went out on the bus."""
     logs: tuple[tuple[str, str], ...] = ()
     publish: bool = False
     state_frame: bool = False
+    torque_frame_sent: bool = False
 
     def __add__(self, other: Report) -> Report:
         return Report(self.logs + other.logs, self.publish or other.publish,
-                      self.state_frame or other.state_frame)
+                      self.state_frame or other.state_frame,
+                      self.torque_frame_sent or other.torque_frame_sent)
+
+
+def fault_text(faults: int, text: str) -> str:
+    """What the driver says of the safe state of the latched ``faults`` (``text``: why)."""
+    return f'safe state: {describe_faults(faults)}: {text}'
+
+
+def stall_text(stall: str) -> str:
+    """What the driver says of the safe state of a stall ridden through (``stall``: which)."""
+    return f'safe state, not latched: {stall}'
 
 
 class DeviceSession:
@@ -116,10 +129,11 @@ class DeviceSession:
         stall_changed = output.stall != self._reported_stall
         if stall_changed:
             if output.stall:
-                logs.append(('warning', f'safe state, not latched: {output.stall}'))
+                logs.append(('warning', stall_text(output.stall)))
             elif not output.faults:
                 logs.append(('info', 'stream back: torque resumes from zero at the rate limit'))
             self._reported_stall = output.stall
+        torque_sent = False
         if output.enable:
             if not self._enable_sent:
                 # a heartbeat first: after a stall of this process the device's host-heartbeat
@@ -127,7 +141,7 @@ class DeviceSession:
                 self._send_heartbeat(now)
                 self._enable_sent = self._send(now, proto.EnableCommand(True))
             if output.torque_frame:
-                self._send_torque(now, output.torque_to_send)
+                torque_sent = self._send_torque(now, output.torque_to_send)
             if self.supervisor.faults:          # a send failed: the CAN fault is latched
                 output = self.supervisor.tick(now)
         if not output.enable and self._enable_sent is not False:
@@ -139,8 +153,9 @@ class DeviceSession:
             new = output.faults & ~self._reported_faults
             self._reported_faults = output.faults
             if new:
-                logs.append(('error', f'safe state: {describe_faults(new)}: {output.text}'))
-        return Report(tuple(logs), stall_changed or faults_changed)
+                logs.append(('error', fault_text(new, output.text)))
+        return Report(tuple(logs), stall_changed or faults_changed,
+                      torque_frame_sent=torque_sent)
 
     def _send(self, now: float, frame) -> bool:
         if self.bus is None:

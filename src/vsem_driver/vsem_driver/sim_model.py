@@ -26,48 +26,19 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
+import can
 import numpy as np
 
 from . import protocol as proto
 from .interface import DEVICE_FAULT_COMMAND_COUNTER, DEVICE_FAULT_COMMAND_RANGE
+from .parameter_fields import bounded, check_ranges
 
 
 class SimParameterError(ValueError):
-    """A simulator parameter is outside its allowed range (message: field, value, range)."""
-
-
-def _check_ranges(instance, ranges: dict) -> None:
-    for item in fields(instance):
-        value = getattr(instance, item.name)
-        unit, low, high = ranges[item.name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value) or not low <= value <= high:
-            raise SimParameterError(f'{item.name} = {value!r} {unit} is outside '
-                                    f'[{low:g}, {high:g}] {unit}')
-
-
-_PARAMETER_RANGES = {
-    'joint_inertia': ('kg*m^2', 1e-4, 1.0),
-    'joint_damping': ('N*m*s/rad', 0.0, 50.0),
-    'joint_stiffness': ('N*m/rad', 0.0, 1000.0),
-    'motor_inertia': ('kg*m^2', 1e-3, 10.0),
-    'motor_damping': ('N*m*s/rad', 0.0, 100.0),
-    'series_stiffness': ('N*m/rad', 10.0, 5000.0),
-    'series_damping': ('N*m*s/rad', 0.0, 20.0),
-    'end_stop_min': ('rad', -1.2, 0.0),
-    'end_stop_max': ('rad', 0.0, 1.2),
-    'end_stop_stiffness': ('N*m/rad', 100.0, 20000.0),
-    'end_stop_damping': ('N*m*s/rad', 0.0, 100.0),
-    'torque_bandwidth': ('Hz', 0.5, 500.0),
-    'transport_delay': ('s', 0.0, 0.1),
-    'max_motor_torque': ('N*m', 1.0, 500.0),
-    'encoder_counts': ('counts/rev', 256, 2 ** 24),
-    'loadcell_noise': ('N*m', 0.0, 20.0),
-    'torque_constant': ('N*m/A', 0.01, 100.0),
-    'step': ('s', 1e-5, 0.002),
-}
+    """A simulator parameter (or fault injection) is outside its allowed range or values
+    (message: field, value, range)."""
 
 
 @dataclass(frozen=True)
@@ -79,27 +50,45 @@ class SimParameters:
     about 20 deg); they are not measured values of the VSeM.
     """
 
-    joint_inertia: float = 0.012       # kg*m^2, foot + ankle output about the joint
-    joint_damping: float = 0.5         # N*m*s/rad, joint friction
-    joint_stiffness: float = 40.0      # N*m/rad, passive return toward 0 rad (foot, cosmesis)
-    motor_inertia: float = 0.05        # kg*m^2, motor + gear reflected to the joint
-    motor_damping: float = 2.0         # N*m*s/rad, reflected motor / gear friction
-    series_stiffness: float = 600.0    # N*m/rad, series elastic element
-    series_damping: float = 1.0        # N*m*s/rad
-    end_stop_min: float = -0.60        # rad (-34 deg), plantarflexion end stop
-    end_stop_max: float = 0.40         # rad (+23 deg), dorsiflexion end stop
-    end_stop_stiffness: float = 3000.0  # N*m/rad
-    end_stop_damping: float = 5.0      # N*m*s/rad, while penetrating
-    torque_bandwidth: float = 30.0     # Hz, first-order motor torque loop
-    transport_delay: float = 0.002     # s, torque reference to motor torque
-    max_motor_torque: float = 150.0    # N*m, actuator peak torque at the joint
-    encoder_counts: int = 16384        # counts per revolution (14-bit absolute encoder)
-    loadcell_noise: float = 0.2        # N*m, standard deviation
-    torque_constant: float = 5.0       # N*m/A at the joint (motor constant x gear ratio)
-    step: float = 0.0005               # s, integration step
+    joint_inertia: float = bounded(
+        0.012, 'kg*m^2', 1e-4, 1.0, 'foot + ankle inertia about the joint, kg*m^2')
+    joint_damping: float = bounded(0.5, 'N*m*s/rad', 0.0, 50.0, 'joint friction, N*m*s/rad')
+    joint_stiffness: float = bounded(
+        40.0, 'N*m/rad', 0.0, 1000.0, 'passive joint stiffness toward 0 rad, N*m/rad')
+    motor_inertia: float = bounded(
+        0.05, 'kg*m^2', 1e-3, 10.0, 'motor + gear inertia reflected to the joint, kg*m^2')
+    motor_damping: float = bounded(
+        2.0, 'N*m*s/rad', 0.0, 100.0, 'reflected motor friction, N*m*s/rad')
+    series_stiffness: float = bounded(
+        600.0, 'N*m/rad', 10.0, 5000.0, 'series elastic element, N*m/rad')
+    series_damping: float = bounded(
+        1.0, 'N*m*s/rad', 0.0, 20.0, 'series elastic element damping, N*m*s/rad')
+    end_stop_min: float = bounded(
+        -0.60, 'rad', -1.2, 0.0, 'plantarflexion end stop, rad (clinical)')   # -34 deg
+    end_stop_max: float = bounded(
+        0.40, 'rad', 0.0, 1.2, 'dorsiflexion end stop, rad (clinical)')   # +23 deg
+    end_stop_stiffness: float = bounded(
+        3000.0, 'N*m/rad', 100.0, 20000.0, 'end stop stiffness, N*m/rad')
+    end_stop_damping: float = bounded(
+        5.0, 'N*m*s/rad', 0.0, 100.0, 'end stop damping while penetrating, N*m*s/rad')
+    torque_bandwidth: float = bounded(
+        30.0, 'Hz', 0.5, 500.0, 'first-order motor torque loop bandwidth, Hz')
+    transport_delay: float = bounded(
+        0.002, 's', 0.0, 0.1, 'torque reference to motor torque delay, s')
+    max_motor_torque: float = bounded(
+        150.0, 'N*m', 1.0, 500.0, 'actuator peak torque at the joint, N*m')
+    encoder_counts: int = bounded(
+        16384, 'counts/rev', 256, 2 ** 24,
+        'encoder counts per revolution')   # a 14-bit absolute encoder
+    loadcell_noise: float = bounded(
+        0.2, 'N*m', 0.0, 20.0, 'loadcell noise standard deviation, N*m')
+    torque_constant: float = bounded(
+        5.0, 'N*m/A', 0.01, 100.0,
+        'motor torque per ampere at the joint, N*m/A')   # motor constant x gear ratio
+    step: float = bounded(0.0005, 's', 1e-5, 0.002, 'integration step, s')
 
     def __post_init__(self):
-        _check_ranges(self, _PARAMETER_RANGES)
+        check_ranges(self, SimParameterError)
         if not isinstance(self.encoder_counts, int):
             raise SimParameterError(f'encoder_counts = {self.encoder_counts!r} counts/rev is not '
                                     f'an integer in [256, {2 ** 24}]')
@@ -122,14 +111,13 @@ class HumanCoupling:
     """
 
     MAX_STIFFNESS = 2000.0
-    stiffness: float = 0.0    # K_h, N*m/rad
-    damping: float = 0.0      # B_h, N*m*s/rad
-    load_scale: float = 0.0   # s, dimensionless (1: the intact torque loads the prosthesis)
+    stiffness: float = bounded(0.0, 'N*m/rad', 0.0, MAX_STIFFNESS)   # K_h
+    damping: float = bounded(0.0, 'N*m*s/rad', 0.0, 200.0)           # B_h
+    # s, dimensionless (1: the intact torque loads the prosthesis)
+    load_scale: float = bounded(0.0, '', 0.0, 2.0)
 
     def __post_init__(self):
-        _check_ranges(self, {'stiffness': ('N*m/rad', 0.0, self.MAX_STIFFNESS),
-                             'damping': ('N*m*s/rad', 0.0, 200.0),
-                             'load_scale': ('', 0.0, 2.0)})
+        check_ranges(self, SimParameterError)
 
     @property
     def active(self) -> bool:
@@ -347,3 +335,165 @@ class SimulatedFirmware:
     def motor_off(self) -> None:
         """The motor stops (the device lost its bus)."""
         self.enabled = False
+
+
+# -- the device on its bus -------------------------------------------------------------------
+# Longest stretch of simulated time caught up in one cycle; beyond it the model skips ahead.
+MAX_CATCH_UP_S = 0.05
+# Measuring ranges of the simulated sensors (within the protocol's fixed-point fields).
+SENSOR_VELOCITY_RANGE = 30.0  # rad/s
+SENSOR_TORQUE_RANGE = 300.0   # N*m
+SENSOR_CURRENT_RANGE = 300.0  # A
+
+
+def _clip(value: float, limit: float) -> float:
+    return min(max(value, -limit), limit)
+
+
+def parse_fault(text: str) -> tuple[str, int | None]:
+    """Parse a fault injection: ``(mode, fault_bits)``; mode ``''`` leaves the mode as it is.
+
+    ``silence`` / ``corrupt`` / ``deaf`` -> (mode, None); ``fault_bits:<n>`` -> ('', n);
+    ``motor_off`` -> ('motor_off', None) (an event, not a mode);
+    ``clear`` -> ('normal', 0); ``''`` -> ('', None) (nothing to do). Any other text raises
+    :class:`SimParameterError`.
+    """
+    text = text.strip()
+    if not text:
+        return '', None
+    if text in ('silence', 'corrupt', 'deaf', 'motor_off'):
+        return text, None
+    if text == 'clear':
+        return 'normal', 0
+    if text.startswith('fault_bits:'):
+        try:
+            bits = int(text.split(':', 1)[1], 0)
+        except ValueError:
+            bits = -1
+        if not 1 <= bits <= 0xFFFF:
+            raise SimParameterError(f'inject_fault = {text!r}: fault bits must be an integer in '
+                             f'[1, 65535]')
+        return '', bits
+    raise SimParameterError(f'inject_fault = {text!r} is not one of: silence, corrupt, deaf, '
+                     f'fault_bits:<n>, motor_off, clear')
+
+
+@dataclass(frozen=True)
+class FaultInjection:
+    """The faults injected at the simulated device (docs/simulator.md).
+
+    ``mode``: ``normal``; ``silence`` (the device sends nothing); ``corrupt`` (its state frames
+    are one byte short); ``deaf`` (it misses every host frame). ``bits``: device fault bits it
+    reports (0: none). ``switch_off``: the motor switches off once, no fault bit (a device-side
+    reset), at the next cycle.
+    """
+    mode: str = 'normal'
+    bits: int = 0
+    switch_off: bool = False
+
+    def injected(self, text: str) -> FaultInjection:
+        """These faults with the injection ``text`` (:func:`parse_fault`) applied."""
+        mode, bits = parse_fault(text)
+        return FaultInjection(self.mode if mode in ('', 'motor_off') else mode,
+                              self.bits if bits is None else bits,
+                              self.switch_off or mode == 'motor_off')
+
+    def taken(self) -> FaultInjection:
+        """These faults once the device has taken the ``switch_off`` (it happens once)."""
+        return FaultInjection(self.mode, self.bits, False)
+
+
+class SimulatedDevice:
+    """The simulated VSeM on its bus, pure (no ROS, no bus): CAN messages in and out.
+
+    One :meth:`cycle` per period of the protocol's ``device_state`` rate integrates ``model``
+    up to the present in fixed steps (at most :data:`MAX_CATCH_UP_S` per cycle; beyond that
+    the model skips ahead) and returns the frames the device sends then: state + loadcell every
+    cycle, status and heartbeat at their rates, none while ``silence``, a state frame one byte
+    short while ``corrupt``; the sensor readings are clipped to the sensors' ranges
+    (``SENSOR_*``). The host's messages go to :meth:`on_host_message`, and from there to the
+    :class:`SimulatedFirmware`. The first cycle starts the frame schedule.
+    """
+
+    def __init__(self, protocol: proto.Protocol, model: SimulatedVsem, host_timeout: float):
+        self.protocol = protocol
+        self.model = model
+        self.firmware = SimulatedFirmware(protocol, host_timeout,
+                                          model.parameters.max_motor_torque)
+        self.period = 1.0 / protocol.device_state.rate_hz
+        self._status_period = 1.0 / protocol.device_status.rate_hz
+        self._heartbeat_period = 1.0 / protocol.device_heartbeat.rate_hz
+        self._counters = {frame_type: 0 for frame_type in proto.DEVICE_FRAMES}
+        self._model_t: float | None = None   # None: before the first cycle
+        self._next_cycle = self._next_status = self._next_heartbeat = 0.0
+
+    def on_host_message(self, now: float, message, faults: FaultInjection) -> str:
+        """A CAN message from the host at ``now`` (dropped while ``deaf``, and error frames).
+
+        Returns why the firmware rejected the frame ('' when it did not); a malformed frame
+        raises :class:`~vsem_driver.protocol.ProtocolError` (the device ignores it)."""
+        if message.is_error_frame or faults.mode == 'deaf':
+            return ''
+        return self.firmware.on_host_frame(now, proto.decode(self.protocol, message), faults.bits)
+
+    def cycle(self, now: float, faults: FaultInjection, external_torque: float = 0.0,
+              coupling: HumanCoupling = HumanCoupling(),
+              intact: IntactJoint | None = None) -> list:
+        """The device's cycle at ``now``: the CAN messages it sends (module docstring)."""
+        if self._model_t is None:
+            self._model_t = self._next_cycle = self._next_status = self._next_heartbeat = now
+        firmware = self.firmware
+        fault_bits = firmware.update(now, faults.bits, faults.switch_off)
+        dt = self.model.parameters.step
+        if now - self._model_t > MAX_CATCH_UP_S:
+            self._model_t = now - MAX_CATCH_UP_S
+        while self._model_t + dt <= now:
+            self.model.step(firmware.reference, firmware.enabled, external_torque, coupling,
+                            intact)
+            self._model_t += dt
+        messages = []
+        if faults.mode != 'silence':
+            messages += self._state_messages(faults.mode == 'corrupt')
+            if now >= self._next_status:
+                messages.append(self._encode(proto.DeviceStatus(
+                    firmware.enabled, not firmware.host_alive(now), fault_bits,
+                    self._next(proto.DeviceStatus))))
+                firmware.status_sent()
+                self._next_status += self._status_period
+            if now >= self._next_heartbeat:
+                messages.append(self._encode(proto.DeviceHeartbeat(
+                    self._next(proto.DeviceHeartbeat))))
+                self._next_heartbeat += self._heartbeat_period
+        self._next_status = max(self._next_status, now - self._status_period)
+        self._next_heartbeat = max(self._next_heartbeat, now - self._heartbeat_period)
+        return messages
+
+    def next_cycle(self, now: float) -> float:
+        """When the next cycle is due, ``now`` being the end of this one (a late cycle does
+        not make the next ones early)."""
+        self._next_cycle = max(self._next_cycle + self.period, now - self.period)
+        return self._next_cycle
+
+    def _encode(self, frame):
+        return proto.encode(self.protocol, frame)
+
+    def _next(self, frame_type) -> int:
+        """The rolling counter of the next ``frame_type`` frame."""
+        counter = self._counters[frame_type]
+        self._counters[frame_type] = proto.next_counter(counter)
+        return counter
+
+    def _state_messages(self, corrupt: bool) -> list:
+        measurement = self.model.measure()
+        state = self._encode(proto.DeviceState(
+            measurement.angle, _clip(measurement.velocity, SENSOR_VELOCITY_RANGE),
+            self._next(proto.DeviceState)))
+        if corrupt:
+            # malformed on purpose: the state frame one byte short
+            state = can.Message(arbitration_id=state.arbitration_id,
+                                is_extended_id=state.is_extended_id, data=state.data[:-1])
+        loadcell = self._encode(proto.DeviceLoadcell(
+            _clip(measurement.loadcell_torque, SENSOR_TORQUE_RANGE),
+            _clip(measurement.motor_current, SENSOR_CURRENT_RANGE),
+            self._next(proto.DeviceLoadcell)))
+        return [state, loadcell]

@@ -1,17 +1,17 @@
 """vsem_sim_node: a simulated VSeM ankle prosthesis speaking the CAN protocol of the device.
 
-The device loop runs in a thread of its own at the protocol's ``device_state`` rate: it reads
-the host frames waiting on the bus, integrates :class:`~vsem_driver.sim_model.SimulatedVsem` up
-to the present in fixed steps, and sends state + loadcell frames every cycle, status and
-heartbeat frames at their rates. What the device does with the host's frames is
-:class:`~vsem_driver.sim_model.SimulatedFirmware` (docs/simulator.md); malformed host frames are
-ignored (and logged).
+The device is :class:`~vsem_driver.sim_model.SimulatedDevice` (pure: mechanics, firmware, frame
+schedule, fault modes; docs/simulator.md); this node wires it to the bus and to ROS. Its loop
+runs in a thread of its own at the protocol's ``device_state`` rate: it passes the host frames
+waiting on the bus to the device (malformed ones are ignored, and logged), runs the device's
+cycle and sends the frames the cycle returns.
 
 ROS inputs: ``/prosthesis/external_torque`` (std_msgs/Float64, N*m, + dorsiflexion),
 ``/intact/joint_states`` (joint ``ankle``; the human coupling, parameters ``human_*``), and
 fault injection by the parameter ``inject_fault`` or the topic ``/vsem_sim/inject_fault``
-(std_msgs/String): ``silence``, ``corrupt``, ``fault_bits:<n>``, ``motor_off`` (the motor switches
-off once, no fault bit: a device-side reset), ``clear``.
+(std_msgs/String): ``silence``, ``corrupt``, ``deaf``, ``fault_bits:<n>``, ``motor_off`` (the
+motor switches off once, no fault bit: a device-side reset), ``clear``
+(:class:`~vsem_driver.sim_model.FaultInjection`).
 """
 from __future__ import annotations
 
@@ -27,46 +27,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from . import protocol as proto
-from .interface import (EVENT_QOS, STREAM_QOS, TOPIC_EXTERNAL_TORQUE, TOPIC_INTACT_JOINT_STATES,
-                        TOPIC_SIM_INJECT_FAULT, ankle_sample)
+from .interface import (EVENT_QOS, SIM_NODE, STREAM_QOS, TOPIC_EXTERNAL_TORQUE,
+                        TOPIC_INTACT_JOINT_STATES, TOPIC_SIM_INJECT_FAULT, ankle_sample)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import NodeConfigurationError, run_node
-from .sim_model import (HumanCoupling, IntactJoint, SimParameterError, SimParameters,
-                        SimulatedFirmware, SimulatedVsem)
+from .sim_model import (FaultInjection, HumanCoupling, IntactJoint, SimParameterError,
+                        SimParameters, SimulatedDevice, SimulatedVsem)
 from .transport import TransportError, open_bus
-
-# Longest stretch of simulated time caught up in one cycle; beyond it the model skips ahead.
-MAX_CATCH_UP_S = 0.05
-# Measuring ranges of the simulated sensors (within the protocol's fixed-point fields).
-SENSOR_VELOCITY_RANGE = 30.0  # rad/s
-SENSOR_TORQUE_RANGE = 300.0   # N*m
-SENSOR_CURRENT_RANGE = 300.0  # A
-
-
-def _clip(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
-
-_MODEL_DESCRIPTIONS = {
-    'joint_inertia': 'foot + ankle inertia about the joint, kg*m^2',
-    'joint_damping': 'joint friction, N*m*s/rad',
-    'joint_stiffness': 'passive joint stiffness toward 0 rad, N*m/rad',
-    'motor_inertia': 'motor + gear inertia reflected to the joint, kg*m^2',
-    'motor_damping': 'reflected motor friction, N*m*s/rad',
-    'series_stiffness': 'series elastic element, N*m/rad',
-    'series_damping': 'series elastic element damping, N*m*s/rad',
-    'end_stop_min': 'plantarflexion end stop, rad (clinical)',
-    'end_stop_max': 'dorsiflexion end stop, rad (clinical)',
-    'end_stop_stiffness': 'end stop stiffness, N*m/rad',
-    'end_stop_damping': 'end stop damping while penetrating, N*m*s/rad',
-    'torque_bandwidth': 'first-order motor torque loop bandwidth, Hz',
-    'transport_delay': 'torque reference to motor torque delay, s',
-    'max_motor_torque': 'actuator peak torque at the joint, N*m',
-    'encoder_counts': 'encoder counts per revolution',
-    'loadcell_noise': 'loadcell noise standard deviation, N*m',
-    'torque_constant': 'motor torque per ampere at the joint, N*m/A',
-    'step': 'integration step, s',
-}
 
 PARAMETERS = {
     **BUS_PARAMETERS,
@@ -82,70 +50,40 @@ PARAMETERS = {
                               'prosthesis (run-time settable)'),
     'inject_fault': ('', 'fault injection: silence | corrupt | fault_bits:<n> | motor_off | clear '
                          '(run-time settable)'),
-    **dataclass_table(SimParameters, 'model', _MODEL_DESCRIPTIONS),
+    **dataclass_table(SimParameters, 'model'),
 }
 _RUNTIME = ('human_coupling_stiffness', 'human_coupling_damping', 'human_load_scale',
             'inject_fault')
-
-
-def parse_fault(text: str) -> tuple[str, int | None]:
-    """Parse a fault injection: ``(mode, fault_bits)``; mode ``''`` leaves the mode as it is.
-
-    ``silence`` / ``corrupt`` / ``deaf`` -> (mode, None); ``fault_bits:<n>`` -> ('', n);
-    ``motor_off`` -> ('motor_off', None) (an event, not a mode);
-    ``clear`` -> ('normal', 0); ``''`` -> ('', None) (nothing to do).
-    """
-    text = text.strip()
-    if not text:
-        return '', None
-    if text in ('silence', 'corrupt', 'deaf', 'motor_off'):
-        return text, None
-    if text == 'clear':
-        return 'normal', 0
-    if text.startswith('fault_bits:'):
-        try:
-            bits = int(text.split(':', 1)[1], 0)
-        except ValueError:
-            bits = -1
-        if not 1 <= bits <= 0xFFFF:
-            raise ValueError(f'inject_fault = {text!r}: fault bits must be an integer in '
-                             f'[1, 65535]')
-        return '', bits
-    raise ValueError(f'inject_fault = {text!r} is not one of: silence, corrupt, deaf, '
-                     f'fault_bits:<n>, motor_off, clear')
 
 
 class VsemSimNode(Node):
     """The simulated device: CAN frames in and out, ROS inputs for the load and the faults."""
 
     def __init__(self):
-        super().__init__('vsem_sim_node')
+        super().__init__(SIM_NODE)
         declare_parameters(self, PARAMETERS)
         params = values(self, PARAMETERS)
         try:
             self._protocol = proto.load_protocol(params['protocol_file'])
-            self._model = SimulatedVsem(SimParameters(**group(params, 'model')),
-                                        seed=params['seed'], angle=params['initial_angle'])
+            model = SimulatedVsem(SimParameters(**group(params, 'model')),
+                                  seed=params['seed'], angle=params['initial_angle'])
             self._coupling = self._make_coupling(params)
             if not 0 < params['host_heartbeat_timeout'] <= 5:
-                raise ValueError(f'host_heartbeat_timeout = {params["host_heartbeat_timeout"]} '
-                                 f's is outside (0, 5] s')
-            mode, bits = parse_fault(params['inject_fault'])
+                raise SimParameterError(
+                    f'host_heartbeat_timeout = {params["host_heartbeat_timeout"]} s is outside '
+                    f'(0, 5] s')
+            # motor_off at start changes nothing: the motor starts off
+            self._faults = FaultInjection().injected(params['inject_fault']).taken()
             self._bus = open_bus(params['can_interface'], params['can_channel'])
         except (proto.ProtocolError, SimParameterError, TransportError, ValueError) as error:
             raise NodeConfigurationError(str(error)) from None
-        self._lock = threading.Lock()
-        self._mode = 'normal' if mode in ('', 'motor_off') else mode
-        self._injected_bits = bits or 0
-        self._switch_off = threading.Event()   # inject_fault motor_off, for the device thread
+        self._lock = threading.Lock()   # guards the ROS inputs below and self._faults
         self._external_torque = 0.0
         # the user stands still in the neutral posture until the first /intact/joint_states:
         # a worn prosthesis is held by its user from the start (human coupling on), not free
         self._intact = IntactJoint(0.0, 0.0, 0.0)
-        # device state, owned by the device thread
-        self._firmware = SimulatedFirmware(self._protocol, params['host_heartbeat_timeout'],
-                                           self._model.parameters.max_motor_torque)
-        self._counters = {frame_type: 0 for frame_type in proto.DEVICE_FRAMES}
+        # owned by the device thread
+        self._device = SimulatedDevice(self._protocol, model, params['host_heartbeat_timeout'])
         self._bus_failed = False
 
         self.create_subscription(Float64, TOPIC_EXTERNAL_TORQUE, self._on_external_torque,
@@ -190,18 +128,12 @@ class VsemSimNode(Node):
     def _on_inject_fault(self, msg: String) -> None:
         try:
             self._inject(msg.data)
-        except ValueError as error:
+        except SimParameterError as error:
             self.get_logger().error(str(error))
 
     def _inject(self, text: str) -> None:
-        mode, bits = parse_fault(text)
         with self._lock:
-            if mode == 'motor_off':
-                self._switch_off.set()
-            elif mode:
-                self._mode = mode
-            if bits is not None:
-                self._injected_bits = bits
+            self._faults = self._faults.injected(text)
         self.get_logger().warning(f'fault injection: {text!r}')
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
@@ -222,10 +154,7 @@ class VsemSimNode(Node):
         return SetParametersResult(successful=True)
 
     # -- device side (thread) ----------------------------------------------------------------
-    def _send(self, frame) -> None:
-        self._send_message(proto.encode(self._protocol, frame))
-
-    def _send_message(self, message: can.Message) -> None:
+    def _send(self, message: can.Message) -> None:
         if self._bus_failed:
             return
         try:
@@ -235,19 +164,11 @@ class VsemSimNode(Node):
 
     def _bus_lost(self, error: Exception) -> None:
         self._bus_failed = True
-        self._firmware.motor_off()
+        self._device.firmware.motor_off()
         self.get_logger().error(f'CAN bus lost, the simulated motor is off: {error}')
 
-    def _next(self, frame_type) -> int:
-        counter = self._counters[frame_type]
-        self._counters[frame_type] = proto.next_counter(counter)
-        return counter
-
-    def _receive(self, now: float) -> None:
-        """Every host frame waiting on the bus, to the firmware (read and dropped while
-        ``deaf``: the device misses the host's frames)."""
-        with self._lock:
-            injected, deaf = self._injected_bits, self._mode == 'deaf'
+    def _receive(self, now: float, faults: FaultInjection) -> None:
+        """Every host frame waiting on the bus, to the device."""
         while not self._bus_failed:
             try:
                 message = self._bus.recv(0.0)
@@ -256,11 +177,8 @@ class VsemSimNode(Node):
                 return
             if message is None:
                 return
-            if message.is_error_frame or deaf:
-                continue
             try:
-                rejected = self._firmware.on_host_frame(
-                    now, proto.decode(self._protocol, message), injected)
+                rejected = self._device.on_host_message(now, message, faults)
             except proto.ProtocolError as error:
                 self.get_logger().warning(f'host frame ignored: {error}',
                                           throttle_duration_sec=1.0)
@@ -275,61 +193,18 @@ class VsemSimNode(Node):
             self.get_logger().fatal(f'simulated device stopped:\n{traceback.format_exc()}')
 
     def _run_device(self) -> None:
-        protocol = self._protocol
-        period = 1.0 / protocol.device_state.rate_hz
-        status_period = 1.0 / protocol.device_status.rate_hz
-        heartbeat_period = 1.0 / protocol.device_heartbeat.rate_hz
-        dt = self._model.parameters.step
-        start = time.monotonic()
-        model_t = next_cycle = next_status = next_heartbeat = start
+        device = self._device
         while not self._stop.is_set():
             now = time.monotonic()
-            self._receive(now)
-            with self._lock:
+            with self._lock:   # a motor_off is taken once
+                faults = self._faults
+                self._faults = faults.taken()
                 external, coupling, intact = self._external_torque, self._coupling, self._intact
-                mode, injected = self._mode, self._injected_bits
-            switch_off = self._switch_off.is_set()
-            fault_bits = self._firmware.update(now, injected, switch_off)
-            if switch_off:
-                self._switch_off.clear()
-            if now - model_t > MAX_CATCH_UP_S:
-                model_t = now - MAX_CATCH_UP_S
-            while model_t + dt <= now:
-                self._model.step(self._firmware.reference, self._firmware.enabled, external,
-                                 coupling, intact)
-                model_t += dt
-            if mode != 'silence':
-                self._send_state(mode == 'corrupt')
-                if now >= next_status:
-                    self._send(proto.DeviceStatus(self._firmware.enabled,
-                                                  not self._firmware.host_alive(now), fault_bits,
-                                                  self._next(proto.DeviceStatus)))
-                    self._firmware.status_sent()
-                    next_status += status_period
-                if now >= next_heartbeat:
-                    self._send(proto.DeviceHeartbeat(self._next(proto.DeviceHeartbeat)))
-                    next_heartbeat += heartbeat_period
-            next_status = max(next_status, now - status_period)
-            next_heartbeat = max(next_heartbeat, now - heartbeat_period)
-            next_cycle = max(next_cycle + period, time.monotonic() - period)
+            self._receive(now, faults)
+            for message in device.cycle(now, faults, external, coupling, intact):
+                self._send(message)
+            next_cycle = device.next_cycle(time.monotonic())
             self._stop.wait(max(0.0, next_cycle - time.monotonic()))
-
-    def _send_state(self, corrupt: bool) -> None:
-        measurement = self._model.measure()
-        state = proto.DeviceState(measurement.angle,
-                                  _clip(measurement.velocity, SENSOR_VELOCITY_RANGE),
-                                  self._next(proto.DeviceState))
-        if corrupt:
-            # malformed on purpose: the state frame one byte short
-            message = proto.encode(self._protocol, state)
-            self._send_message(can.Message(arbitration_id=message.arbitration_id,
-                                           is_extended_id=message.is_extended_id,
-                                           data=message.data[:-1]))
-        else:
-            self._send(state)
-        self._send(proto.DeviceLoadcell(_clip(measurement.loadcell_torque, SENSOR_TORQUE_RANGE),
-                                        _clip(measurement.motor_current, SENSOR_CURRENT_RANGE),
-                                        self._next(proto.DeviceLoadcell)))
 
     def destroy_node(self):
         self._stop.set()

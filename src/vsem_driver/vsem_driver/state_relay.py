@@ -1,21 +1,21 @@
 """The driver's ROS output, published by a child process: no DDS write in the CAN process.
 
 rclpy's ``Publisher.publish`` calls ``rcl_publish`` without releasing the interpreter lock, and a
-Fast DDS write can block for ~335 ms near a start-up (docs/benchmarks.md): in the driver's
-process that froze the CAN reader, the heartbeat and the watchdog with it, and the driver
-latched the safe state for a device that was talking all along. So the driver hands every
-message it publishes (``/prosthesis/state``, ``/prosthesis/joint_states``, ``/diagnostics``,
-``~/command_latency``) to :class:`StateRelay`: a thread of its own pickles what waits into a
-pipe, in one write (``put`` only appends to a queue and never waits), and a child process
-(``multiprocessing``, *spawn*: a fresh interpreter with its own ROS context, node
-``<driver>_relay``) publishes it. A stalled write now stalls only the child.
+Fast DDS write can block for ~335 ms near a start-up (docs/benchmarks.md). In the process that
+owns the CAN bus such a write would stop the CAN reader, the heartbeat and the watchdog with it,
+and the driver would latch the safe state for a device that is talking. So the driver hands
+every message it publishes (``/prosthesis/state``, ``/prosthesis/joint_states``,
+``/diagnostics``, ``~/command_latency``) to :class:`StateRelay`: a thread of its own pickles
+what waits into a pipe, in one write (``put`` only appends to a queue and never waits), and a
+child process (``multiprocessing``, *spawn*: a fresh interpreter with its own ROS context, node
+``<driver>_relay``) publishes it. A stalled write stalls only the child.
 
 Nothing is dropped while fewer than ``capacity`` messages wait in the queue (2000: 2 s of state
 and joint state at 500 Hz); beyond it the oldest goes, and is counted. The child ignores SIGINT
 (a Ctrl-C reaches the whole process group: what the driver queued before it stops must still go
 out, and its stop must not look like a lost relay) and ends when the driver closes the pipe or
-dies. If the child dies, ``on_lost`` is called once with
-the reason: the driver then goes to its safe state (nobody could see its state any more).
+dies. If the child dies, ``on_lost`` is called once with the reason: the driver then goes to its
+safe state (nobody can see its state any more).
 """
 from __future__ import annotations
 
@@ -69,8 +69,9 @@ class StateRelay:
         Messages queued at the most; beyond it the oldest is dropped and counted in ``dropped``.
     """
 
-    def __init__(self, node_name: str, namespace: str, topics: dict[str, tuple[type, str, int]],
-                 on_lost: Callable[[str], None], capacity: int = DEFAULT_CAPACITY):
+    def __init__(self, node_name: str, namespace: str,
+                 topics: dict[str, tuple[type, str, StreamQos]], on_lost: Callable[[str], None],
+                 capacity: int = DEFAULT_CAPACITY):
         if capacity < 1:
             raise ValueError(f'state relay capacity = {capacity} must be at least 1')
         context = multiprocessing.get_context('spawn')

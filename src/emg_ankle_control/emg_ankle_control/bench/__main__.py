@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from .. import resources
 from . import figures as bench_figures
 
 SECTIONS = ('model', 'fit', 'live')
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                              'with --quick)')
     parser.add_argument('--only', nargs='+', choices=SECTIONS, default=list(SECTIONS),
                         help='sections to run (default: all)')
-    root = Path(os.environ.get('EMG_ANKLE_ROOT', Path.cwd()))
+    root = resources.explicit_root() or Path.cwd()
     parser.add_argument('--output', type=Path, default=root / 'bench' / 'results.json',
                         help='JSON output (default bench/results.json)')
     args = parser.parse_args(argv)

@@ -41,13 +41,21 @@ import psutil
 import yaml
 
 from .. import dds, resources
-from ..topics import GRAPH_NODES, STREAM_QOS, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, stamp_to_ns
-from vsem_driver.interface import TOPIC_COMMAND_LATENCY, driver_name
+from ..topics import (DRIVER_NODE, EMG_ACQUISITION_NODE, GRAPH_NODES, SIM_NODE, STREAM_QOS,
+                      TOPIC_COMMAND_LATENCY, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, driver_name,
+                      stamp_to_ns)
+from vsem_driver.interface import SAFETY_PARAMETER_GROUP
+
+from . import relay
+from .can_transport import BUS_SERVER
 from .figures import Figure
+from .relay import LATENCY_TOPIC, hop_topic
 
 #: The simulated hardware (the CPU target counts the control processes, GRAPH_NODES, apart).
-HARDWARE = ('vsem_sim_node', 'can_loopback_server')
-RELAY_STAGES = ('source', 'activation', 'msk', 'sink')
+HARDWARE = (SIM_NODE, BUS_SERVER)
+RELAY_STAGES = relay.STAGES
+#: The topic prefix of the bare relay chain (``relay --prefix``).
+RELAY_PREFIX = relay.DEFAULT_PREFIX
 #: Simulator settings of the benchmark: the prosthesis follows the intact ankle
 #: (docs/simulator.md, human coupling), as in the fault suite (test/vsem_harness.py COUPLING).
 SIM_COUPLING = {'human_coupling_stiffness': '2000.0', 'human_coupling_damping': '20.0',
@@ -57,28 +65,34 @@ SIM_COUPLING = {'human_coupling_stiffness': '2000.0', 'human_coupling_damping': 
 #: the configured range (-0.52, +0.35 rad) 6 of 16 runs ended in a range-of-motion safe state,
 #: which stops the torque frames and leaves nothing to measure. The range-of-motion rule itself
 #: is tested in test/driver and test/faults.
-BENCH_TASK = {'emg_acquisition_node:synthetic_task': 'sit_to_stand',
-              'vsem_driver_node:safety.min_ankle_angle': '-0.6',
-              'vsem_driver_node:safety.max_ankle_angle': '0.6'}
+BENCH_TASK = {f'{EMG_ACQUISITION_NODE}:synthetic_task': 'sit_to_stand',
+              f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.min_ankle_angle': '-0.6',
+              f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.max_ankle_angle': '0.6'}
 #: Device and watchdog timeouts of the benchmark, s (config: 0.1-0.2 s), and the longest wait for
 #: the command publisher's node name (0.5 s). A stall of a few hundred ms on a shared CPU would
 #: otherwise latch a fault and stop the torque frames for the rest of the run; with these, a
 #: stall shows as latency (the max) instead.
-BENCH_TIMEOUTS = {'vsem_driver_node:command_publisher_grace': '5.0',
-                  'vsem_driver_node:safety.command_timeout': '1.0',
-                  'vsem_driver_node:safety.device_heartbeat_timeout': '1.0',
-                  'vsem_driver_node:safety.state_timeout': '1.0',
-                  'vsem_driver_node:safety.ride_through_max_stall': '5.0',
-                  'vsem_sim_node:host_heartbeat_timeout': '1.0'}
+BENCH_TIMEOUTS = {f'{DRIVER_NODE}:command_publisher_grace': '5.0',
+                  f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.command_timeout': '1.0',
+                  f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.device_heartbeat_timeout': '1.0',
+                  f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.state_timeout': '1.0',
+                  f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.ride_through_max_stall': '5.0',
+                  f'{SIM_NODE}:host_heartbeat_timeout': '1.0'}
 WARMUP_S = 3.0
 DRAIN_S = 2.0
 #: s the measurement waits at most, after its window, for the graph to catch up with it (a
 #: command stamped after the window's end); the graph lags seconds behind on a loaded machine
 CATCH_UP_TIMEOUT_S = 60.0
 START_TIMEOUT_S = 45.0
-#: ROS domain of the benchmark (the tests use 1-100, scripts/demo.sh 101); EMG_ANKLE_BENCH_DOMAIN
-#: overrides it.
+#: ROS domain of the benchmark (the tests use 1-100, scripts/demo.sh 101); $EMG_ANKLE_BENCH_DOMAIN
+#: (:data:`DOMAIN_ENV`) overrides it.
 DEFAULT_DOMAIN = 102
+DOMAIN_ENV = 'EMG_ANKLE_BENCH_DOMAIN'
+
+
+def bench_domain(default: int = DEFAULT_DOMAIN) -> int:
+    """The ROS domain of a benchmark's processes: ``$EMG_ANKLE_BENCH_DOMAIN``, else ``default``."""
+    return int(os.environ.get(DOMAIN_ENV, default))
 
 
 @dataclass
@@ -91,7 +105,8 @@ class Topics:
 
 
 GRAPH_TOPICS = Topics(TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, driver_name(TOPIC_COMMAND_LATENCY))
-BARE_TOPICS = Topics('/bench/hop0', '/bench/hop2', '/bench/command_latency')
+BARE_TOPICS = Topics(hop_topic(RELAY_PREFIX, 0), hop_topic(RELAY_PREFIX, 2),
+                     f'{RELAY_PREFIX}/{LATENCY_TOPIC}')
 
 
 @dataclass
@@ -219,11 +234,15 @@ def _stop_process_tree(process: subprocess.Popen, children: dict[str, psutil.Pro
     """Stop start_graph.sh (SIGINT: it stops its nodes) and, by process id, what it leaves.
 
     The loopback CAN server, started in the background by bash, ignores SIGINT: once the nodes
-    have stopped it gets SIGTERM; anything still there after 10 s gets SIGKILL.
+    have stopped it gets SIGTERM; anything still there after 10 s gets SIGKILL, and so does
+    whatever is left in the script's process group (a graph that did not come up, whose
+    processes were never looked up, or a node started after they were).
     """
+    if not children and process.poll() is None:
+        children = _graph_processes(process.pid)
     if process.poll() is None:
         process.send_signal(signal.SIGINT)
-    nodes = [p for name, p in children.items() if name != 'can_loopback_server']
+    nodes = [p for name, p in children.items() if name != BUS_SERVER]
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and any(_exists(p) for p in nodes):
         time.sleep(0.1)
@@ -238,6 +257,10 @@ def _stop_process_tree(process: subprocess.Popen, children: dict[str, psutil.Pro
     for p in children.values():
         if _exists(p):
             p.kill()
+    try:
+        os.killpg(process.pid, signal.SIGKILL)   # start_new_session: its group is its pid
+    except ProcessLookupError:
+        pass
 
 
 def _exists(process: psutil.Process) -> bool:
@@ -247,7 +270,8 @@ def _exists(process: psutil.Process) -> bool:
         return False
 
 
-def _env(domain_id: int) -> dict:
+def environment(domain_id: int) -> dict:
+    """The environment of a benchmark's processes: loopback DDS on ``domain_id``."""
     env = dds.loopback_environment(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
     return env
@@ -348,7 +372,7 @@ def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
     against the node's own section of graph.yaml when msk_params.yaml's ``/**`` comes first.)
     """
     graph = yaml.safe_load((resources.config_dir() / 'graph.yaml').read_text())
-    acquisition = graph['emg_acquisition_node']['ros__parameters']
+    acquisition = graph[EMG_ACQUISITION_NODE]['ros__parameters']
     acquisition['sample_rate'] = float(rate)
     acquisition['samples_per_packet'] = int(samples_per_packet)
     path.write_text(yaml.safe_dump(graph, sort_keys=False))
@@ -358,15 +382,15 @@ def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
 def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
               domain_id: int | None = None, log_dir: Path | None = None) -> RunResult:
     """The graph with the simulated VSeM (module docstring), measured for ``seconds``."""
-    domain_id = domain_id or int(os.environ.get('EMG_ANKLE_BENCH_DOMAIN', DEFAULT_DOMAIN))
+    domain_id = domain_id or bench_domain()
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='emg_ankle_bench_'))
     log_dir.mkdir(parents=True, exist_ok=True)
     label = f'graph {rate:g} Hz x{samples_per_packet}'
     graph_file = _bench_graph_file(log_dir / f'{label.replace(" ", "_")}.graph.yaml', rate,
                                    samples_per_packet)
     settings = {
-        'vsem_driver_node:publish_command_latency': 'true',
-        **{f'vsem_sim_node:{k}': v for k, v in SIM_COUPLING.items()},
+        f'{DRIVER_NODE}:publish_command_latency': 'true',
+        **{f'{SIM_NODE}:{k}': v for k, v in SIM_COUPLING.items()},
         **BENCH_TASK,
         **BENCH_TIMEOUTS,
     }
@@ -379,9 +403,9 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
         busy = probe.spin(1.5, until=lambda: bool(probe.nodes_on_domain()))
         if busy:
             raise RuntimeError(f'ROS domain {domain_id} is in use ({probe.nodes_on_domain()}): '
-                               f'set EMG_ANKLE_BENCH_DOMAIN to a free one')
+                               f'set {DOMAIN_ENV} to a free one')
         output = open(log_dir / f'{label.replace(" ", "_")}.out', 'w')
-        process = subprocess.Popen(command, env=_env(domain_id), stdout=output,
+        process = subprocess.Popen(command, env=environment(domain_id), stdout=output,
                                    stderr=subprocess.STDOUT, start_new_session=True)
         processes: dict[str, psutil.Process] = {}
         try:
@@ -407,7 +431,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
 def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
                    domain_id: int | None = None) -> RunResult:
     """The four relay processes of :mod:`.relay`, measured like the graph."""
-    domain_id = domain_id or int(os.environ.get('EMG_ANKLE_BENCH_DOMAIN', DEFAULT_DOMAIN))
+    domain_id = domain_id or bench_domain()
     label = f'bare chain {rate:g} Hz x{samples_per_packet}'
     lifetime = START_TIMEOUT_S + WARMUP_S + seconds + 20.0
     probe = Probe(domain_id, BARE_TOPICS)
@@ -415,14 +439,14 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
     try:
         if probe.spin(1.5, until=lambda: bool(probe.nodes_on_domain())):
             raise RuntimeError(f'ROS domain {domain_id} is in use ({probe.nodes_on_domain()}): '
-                               f'set EMG_ANKLE_BENCH_DOMAIN to a free one')
+                               f'set {DOMAIN_ENV} to a free one')
         # downstream first, so the chain is connected when the source starts
         for stage in reversed(RELAY_STAGES):
             started.append(subprocess.Popen(
-                [sys.executable, '-m', 'emg_ankle_control.bench.relay', stage,
+                [sys.executable, '-m', relay.__name__, stage, '--prefix', RELAY_PREFIX,
                  '--rate', str(rate), '--samples-per-packet', str(samples_per_packet),
                  '--lifetime', str(lifetime)],
-                env=_env(domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                env=environment(domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                 start_new_session=True))
             if stage == 'activation':
                 probe.spin(1.0)

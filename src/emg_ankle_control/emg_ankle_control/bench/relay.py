@@ -22,19 +22,22 @@ Header and sequence pass unchanged. Every process stops by itself after ``--life
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import signal
 import sys
 import threading
 
+import numpy as np
 from rclpy.node import Node
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 
-from emg_ankle_control.topics import EMG_CHANNELS, STREAM_QOS, ns_to_stamp, stamp_to_ns
+from emg_ankle_control.topics import (EMG_CHANNELS, STREAM_QOS, activation_arrays,
+                                      activation_message, emg_message, emg_samples, ns_to_stamp,
+                                      packets_due, sample_offset_ns, stamp_age_s)
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
 from vsem_driver.runtime import run_node
 
+DEFAULT_PREFIX = '/bench'   # the topics of the chain: <prefix>/hop<k>, <prefix>/command_latency
 STAGES = ('source', 'activation', 'msk', 'sink')
 CHANNELS = list(EMG_CHANNELS)
 LATENCY_TOPIC = 'command_latency'
@@ -57,7 +60,7 @@ class RelayNode(Node):
         qos = STREAM_QOS.profile()
         if stage == 'source':
             self.publisher = self.create_publisher(EmgSamples, hop_topic(prefix, 0), qos)
-            self.data = [0.0] * (len(CHANNELS) * self.n)
+            self.block = np.zeros((len(CHANNELS), self.n))
             self.sequence = 0
             self.t0 = None
             self.timer = self.create_timer(self.n / rate, self.on_tick)
@@ -79,35 +82,31 @@ class RelayNode(Node):
         if self.t0 is None:
             # on the timer's nominal schedule (this tick's due time, not its late start), so a
             # later tick that runs less late than this one still finds its packet due
-            nominal = now + self.timer.time_until_next_call() - round(self.n * 1e9 / self.rate)
-            self.t0 = nominal - round((self.n - 1) * 1e9 / self.rate)
-        # packets whose last sample (index (j + 1) n - 1) has its time at or before now
-        due = math.floor(((now - self.t0) * 1e-9 * self.rate + 1) / self.n + 1e-9)
+            nominal = now + self.timer.time_until_next_call() - sample_offset_ns(self.n,
+                                                                                 self.rate)
+            self.t0 = nominal - sample_offset_ns(self.n - 1, self.rate)
+        # packets whose last sample has its time at or before now
+        due = packets_due(self.t0, now, self.rate, self.n)
         while self.sequence < due:
             last = (self.sequence + 1) * self.n - 1
-            msg = EmgSamples(sequence=self.sequence, sample_rate=self.rate,
-                             channel_names=CHANNELS, samples_per_channel=self.n,
-                             is_envelope=False, data=self.data)
-            msg.header.stamp = ns_to_stamp(self.t0 + round(last * 1e9 / self.rate))
-            self.publisher.publish(msg)
+            self.publisher.publish(emg_message(
+                EmgSamples, Header(stamp=ns_to_stamp(self.t0 + sample_offset_ns(last, self.rate))),
+                self.sequence, self.rate, CHANNELS, self.block, False))
             self.sequence += 1
 
     def on_emg(self, msg: EmgSamples) -> None:
-        n = msg.samples_per_channel
-        row = list(msg.data[:n])
-        self.publisher.publish(MuscleActivation(
-            header=msg.header, sequence=msg.sequence, sample_rate=msg.sample_rate,
-            samples_per_channel=n, envelope_dorsiflexor=row, envelope_plantarflexor=row,
-            neural_dorsiflexor=row, neural_plantarflexor=row, activation_dorsiflexor=row,
-            activation_plantarflexor=row))
+        block = emg_samples(msg)
+        self.publisher.publish(activation_message(MuscleActivation, msg.header, msg.sequence,
+                                                  msg.sample_rate, block, block, block))
 
     def on_activation(self, msg: MuscleActivation) -> None:
+        activation = activation_arrays(msg)[2]
         self.publisher.publish(AnkleTorque(header=msg.header, sequence=msg.sequence,
-                                           torque=float(msg.activation_dorsiflexor[-1])))
+                                           torque=float(activation[0, -1])))
 
     def on_command(self, msg: AnkleTorque) -> None:
         now = self.get_clock().now().nanoseconds
-        self.publisher.publish(Float64(data=(now - stamp_to_ns(msg.header.stamp)) * 1e-9))
+        self.publisher.publish(Float64(data=stamp_age_s(msg.header.stamp, now)))
 
 
 def _stop_after(seconds: float) -> None:
@@ -123,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('stage', choices=STAGES)
     parser.add_argument('--rate', type=float, default=1000.0, help='samples/s (default 1000)')
     parser.add_argument('--samples-per-packet', type=int, default=1, help='default 1')
-    parser.add_argument('--prefix', default='/bench', help='topic prefix (default /bench)')
+    parser.add_argument('--prefix', default=DEFAULT_PREFIX,
+                        help=f'topic prefix (default {DEFAULT_PREFIX})')
     parser.add_argument('--lifetime', type=float, default=120.0,
                         help='stop after this many seconds (default 120)')
     args = parser.parse_args(argv)

@@ -27,7 +27,10 @@ import time
 
 from .. import dds
 from ..dds import maps_fastdds_shared_memory
+from .live import bench_domain
 
+#: The ROS domain of the runs (when $EMG_ANKLE_BENCH_DOMAIN is unset): not the live benchmark's.
+DEFAULT_DOMAIN = 103
 STALL_S = 0.05
 PUBLISH_PERIOD_S = 0.002
 TOPIC = '/bench/transport_state'
@@ -101,7 +104,7 @@ def _publisher(seconds: float) -> dict:
 
 def transport_environment(transport: str) -> dict:
     """The environment of a ``transport`` setting (``profile`` or ``localhost``)."""
-    domain = os.environ.get('EMG_ANKLE_BENCH_DOMAIN', '103')
+    domain = str(bench_domain(DEFAULT_DOMAIN))
     if transport == 'profile':
         return dict(dds.loopback_environment(os.environ), ROS_DOMAIN_ID=domain)
     env = {name: value for name, value in os.environ.items()

@@ -32,7 +32,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_runtime import message_class, stop_event
-from emg_ankle_control.topics import NS_PER_S, STREAM_QOS, ns_to_stamp
+from emg_ankle_control.topics import EVENT_QOS, NS_PER_S, ns_to_stamp
+from vsem_driver.interface import ns_age_s
 
 CLOCK_PERIOD_NS = 10_000_000   # /clock at most every 10 ms of bag time
 PROGRESS_PERIOD_S = 1.0
@@ -95,13 +96,13 @@ def play(messages: list[bagio.BagMessage], options: Playback, stop) -> int:
     try:
         types = {m.topic: m.msgtype for m in messages}
         publishers = {topic: node.create_publisher(message_class(msgtype), topic,
-                                                   STREAM_QOS.profile())
+                                                   bagio.topic_stream_qos(topic).profile())
                       for topic, msgtype in sorted(types.items())}
         restampable = {topic for topic, msgtype in types.items() if bagio.has_header(msgtype)}
         clock = None
         if options.clock:
             from rosgraph_msgs.msg import Clock
-            clock = node.create_publisher(Clock, '/clock', 10)
+            clock = node.create_publisher(Clock, '/clock', EVENT_QOS.profile())
         wanted = {topic: 1 for topic in publishers} | dict(options.subscribers)
         _wait_for_subscribers(publishers, wanted, options.wait_for_subscribers, stop)
         published = 0
@@ -138,13 +139,13 @@ def _wait_for_subscribers(publishers: dict, wanted: dict[str, int], timeout: flo
 def _play_once(messages, publishers, restampable, clock, options: Playback, stop,
                already: int) -> int:
     bag_start = messages[0].timestamp
-    duration = (messages[-1].timestamp - bag_start) / NS_PER_S
+    duration = ns_age_s(bag_start, messages[-1].timestamp)
     wall_start = time.monotonic()
     next_progress = wall_start + PROGRESS_PERIOD_S
     last_clock = None
     count = 0
     for message in messages:
-        bag_elapsed = (message.timestamp - bag_start) / NS_PER_S
+        bag_elapsed = ns_age_s(bag_start, message.timestamp)
         if not _sleep_until(wall_start + bag_elapsed / options.rate, stop):
             break
         data = message.data

@@ -27,7 +27,6 @@ from rclpy.signals import SignalHandlerOptions
 
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_runtime import message_class, rosbags_qos, stop_event
-from emg_ankle_control.topics import STREAM_QOS
 from vsem_driver.runtime import make_executor
 
 DISCOVERY_PERIOD_S = 0.2
@@ -92,7 +91,7 @@ class Recorder:
                     self.failure = error
 
         self.subscriptions[topic] = self.node.create_subscription(
-            cls, topic, write, STREAM_QOS.profile(), raw=True)
+            cls, topic, write, bagio.topic_stream_qos(topic).profile(), raw=True)
         print(f'bag_record: recording {topic} ({msgtype})', flush=True)
 
 

@@ -11,11 +11,9 @@ import signal
 import threading
 
 from rclpy.qos import QoSProfile
-from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
-                                QosTime)
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 
-from emg_ankle_control.recordings.bagio import BagError
-from emg_ankle_control.topics import NS_PER_S
+from emg_ankle_control.recordings import bagio
 
 
 def message_class(msgtype: str):
@@ -24,7 +22,7 @@ def message_class(msgtype: str):
     try:
         return getattr(importlib.import_module(f'{package}.{kind}'), name)
     except (ImportError, AttributeError, ValueError):
-        raise BagError(f'message type {msgtype} is not installed (no Python module '
+        raise bagio.BagError(f'message type {msgtype} is not installed (no Python module '
                        f'{package}.{kind}.{name})') from None
 
 
@@ -40,17 +38,15 @@ def stop_event() -> threading.Event:
     return event
 
 
-def _qos_time(duration) -> QosTime:
-    sec, nsec = divmod(duration.nanoseconds, NS_PER_S)
-    return QosTime(min(sec, 0x7FFFFFFF), nsec if sec < 0x7FFFFFFF else 0xFFFFFFFF)
-
-
 def rosbags_qos(profile: QoSProfile) -> Qos:
-    """An rclpy QoS profile as the rosbags ``Qos`` written to ``metadata.yaml`` (same enums)."""
-    return Qos(QosHistory(int(profile.history)), int(profile.depth),
-               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
-               _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               QosLiveliness(int(profile.liveliness)),
-               _qos_time(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+    """An rclpy QoS profile as the rosbags ``Qos`` written to ``metadata.yaml`` (same enums,
+    :func:`~emg_ankle_control.recordings.bagio.rosbags_qos`)."""
+    return bagio.rosbags_qos(
+        int(profile.depth), history=QosHistory(int(profile.history)),
+        reliability=QosReliability(int(profile.reliability)),
+        durability=QosDurability(int(profile.durability)),
+        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+        liveliness=QosLiveliness(int(profile.liveliness)),
+        liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 

@@ -28,12 +28,12 @@ import numpy as np
 
 from .common import add_trial_options, run_command, trial_options
 from ..model.emg import CalibrationError, mvc_peaks, unit_mvc
-from ..model.parameters import MskParameters, ParameterError, load_yaml, replace, write_yaml
+from ..model.parameters import (MVC_PARAMETERS, MskParameters, ParameterError, load_yaml, replace,
+                                write_yaml)
 from ..recordings.trial_io import read_emg
 
 # Model channel -> (parameter, description in messages).
-CHANNELS = (('emg.mvc_dorsiflexor', 'dorsiflexor (TA)'),
-            ('emg.mvc_plantarflexor', 'plantarflexor (GAS)'))
+CHANNELS = tuple(zip(MVC_PARAMETERS, ('dorsiflexor (TA)', 'plantarflexor (GAS)')))
 
 
 def calibrate(source: Path, base: MskParameters, from_trial: bool,

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
 import yaml
 
 from emg_ankle_control import dds, resources
@@ -40,9 +39,10 @@ from emg_ankle_control.evaluation import closed_loop as analysis
 from emg_ankle_control.evaluation.segmentation import TASKS
 from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import (NS_PER_S, TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG,
-                                      TOPIC_TYPES)
-from vsem_driver.interface import SERVICE_SET_ENABLED, driver_name
+from emg_ankle_control.topics import (DRIVER_NODE, MSK_NODE, NS_PER_S, SIM_NODE,
+                                      TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, TOPIC_TYPES)
+from vsem_driver.interface import (SAFETY_PARAMETER_GROUP, SERVICE_SET_ENABLED, driver_name,
+                                   safety_parameter)
 
 #: Defaults, in resources.config_dir() and resources.bags_dir().
 DEFAULT_PARAMS = 'fitted_subject06.yaml'
@@ -58,7 +58,7 @@ OPEN_LOOP_TASKS = ('seated',)
 #: posture through socket and ground (K_h, B_h); docs/closed_loop.md.
 def human_coupling() -> dict:
     return yaml.safe_load((resources.config_dir() / 'vsem_sim_weight_bearing.yaml')
-                          .read_text())['vsem_sim_node']['ros__parameters']
+                          .read_text())[SIM_NODE]['ros__parameters']
 
 
 
@@ -76,6 +76,7 @@ RECORDER_READY_TIMEOUT_S = 30.0
 SETTLE_AFTER_PLAY_S = 1.0   # the last commands and states reach the recorder
 STOP_TIMEOUT_S = 40.0       # start_graph.sh gives each node 15 s
 PROGRESS_PERIOD_S = 5.0
+POLL_PERIOD_S = 0.2         # the children and their output are polled this often
 
 
 class ClosedLoopError(ValueError):
@@ -125,16 +126,27 @@ class Child:
         return self.process.wait()
 
 
-def _wait_for(child: Child, condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition(child.text()):
-        if not child.running():
-            raise ClosedLoopError(f'{child.name} exited with status {child.process.returncode} '
-                                  f'before {what} (log: {child.log})')
+def _wait_until(done, watched: Child, deadline: float, stopped, late: str,
+                tick=lambda: None) -> None:
+    """Poll ``done()`` every ``POLL_PERIOD_S`` (calling ``tick()`` between polls) until it holds.
+
+    Raises ClosedLoopError(``stopped()``) when ``watched`` exits first and ClosedLoopError(``late``)
+    after ``deadline`` (``time.monotonic()``)."""
+    while not done():
+        if not watched.running():
+            raise ClosedLoopError(stopped())
         if time.monotonic() > deadline:
-            raise ClosedLoopError(f'{child.name}: no {what} within {timeout:g} s '
-                                  f'(log: {child.log})')
-        time.sleep(0.2)
+            raise ClosedLoopError(late)
+        tick()
+        time.sleep(POLL_PERIOD_S)
+
+
+def _wait_for(child: Child, condition, timeout: float, what: str) -> None:
+    """Wait until ``condition(child's output)`` holds, at most ``timeout`` s."""
+    _wait_until(lambda: condition(child.text()), child, time.monotonic() + timeout,
+                lambda: f'{child.name} exited with status {child.process.returncode} before '
+                        f'{what} (log: {child.log})',
+                f'{child.name}: no {what} within {timeout:g} s (log: {child.log})')
 
 
 def child_environment() -> dict:
@@ -142,7 +154,7 @@ def child_environment() -> dict:
     :func:`emg_ankle_control.dds.launcher_environment`); refused when the profile is missing."""
     env = dds.launcher_environment(os.environ)
     env['PYTHONUNBUFFERED'] = '1'
-    env['EMG_ANKLE_ROOT'] = str(resources.workspace_dir())
+    env[resources.ROOT_ENV] = str(resources.workspace_dir())
     return env
 
 
@@ -158,10 +170,8 @@ def calibrated_parameters(params_path: Path, mvc_bag: Path, output: Path) -> tup
     if recording.is_envelope:
         raise ClosedLoopError(f'--mvc-bag {mvc_bag}: holds envelopes, an MVC calibration needs '
                               'raw EMG')
-    mvc = model_emg.mvc_from_recording(params, recording.sample_rate,
-                                       np.vstack([recording.emg_ta, recording.emg_gas]))
-    params = model_parameters.replace(params, **{'emg.mvc_dorsiflexor': float(mvc[0]),
-                                                 'emg.mvc_plantarflexor': float(mvc[1])})
+    mvc = model_emg.mvc_from_recording(params, recording.sample_rate, recording.emg)
+    params = model_parameters.with_mvc(params, mvc)
     path = output / 'params.yaml'
     model_parameters.write_yaml(params, path, header_comment=(
         f'closed_loop: {params_path} with the MVC values calibrated from {mvc_bag}\n'
@@ -169,7 +179,7 @@ def calibrated_parameters(params_path: Path, mvc_bag: Path, output: Path) -> tup
     return path, (float(mvc[0]), float(mvc[1]))
 
 
-MAX_TORQUE_SETTING = 'vsem_driver_node:safety.max_torque:='
+MAX_TORQUE_SETTING = f'{DRIVER_NODE}:{safety_parameter("max_torque")}:='
 
 
 def driver_max_torque(settings: list[str]) -> float:
@@ -179,28 +189,28 @@ def driver_max_torque(settings: list[str]) -> float:
         if setting.startswith(MAX_TORQUE_SETTING):
             return float(setting[len(MAX_TORQUE_SETTING):])
     document = yaml.safe_load((resources.config_dir() / DRIVER_CONFIG).read_text())
-    return float(document['vsem_driver_node']['ros__parameters']['safety']['max_torque'])
+    return float(document[DRIVER_NODE]['ros__parameters'][SAFETY_PARAMETER_GROUP]['max_torque'])
 
 
 def graph_settings(task: str) -> list[str]:
     """``--set`` arguments of start_graph.sh for the task: closed or open loop, coupling."""
     if task in OPEN_LOOP_TASKS:
-        settings = ['--set', 'msk_node:angle_source:=intact',
-                    '--set', f'msk_node:torque_scale:={OPEN_LOOP_TORQUE_SCALE!r}']
+        settings = ['--set', f'{MSK_NODE}:angle_source:=intact',
+                    '--set', f'{MSK_NODE}:torque_scale:={OPEN_LOOP_TORQUE_SCALE!r}']
         coupling = dict.fromkeys(human_coupling(), 0.0)   # the foot hangs free
     else:
-        settings = ['--set', 'msk_node:angle_source:=prosthesis']
+        settings = ['--set', f'{MSK_NODE}:angle_source:=prosthesis']
         coupling = human_coupling()
     for name, value in coupling.items():
-        settings += ['--set', f'vsem_sim_node:{name}:={value!r}']
+        settings += ['--set', f'{SIM_NODE}:{name}:={value!r}']
     return settings
 
 
 def player_subscribers(task: str, played_topics) -> list[str]:
     """``bag_play --subscribers`` of the task: every consumer of a played topic, so none misses
     the bag's first messages (the recorder alone may match the player before the graph does)."""
-    consumers = {TOPIC_RAW_EMG: 2,   # activation_node and the recorder
-                 TOPIC_INTACT_JOINT_STATES: 2 if task in OPEN_LOOP_TASKS else 1}  # (+ msk_node)
+    consumers = {TOPIC_RAW_EMG: 2,   # the activation node and the recorder
+                 TOPIC_INTACT_JOINT_STATES: 2 if task in OPEN_LOOP_TASKS else 1}  # (+ msk node)
     return [f'{topic}={count}' for topic, count in consumers.items() if topic in played_topics]
 
 
@@ -305,22 +315,21 @@ def run_trial(bag: Path, task: str, label: str, params_yaml: Path, args, env: di
             player_argv += ['--duration', repr(args.duration)]
         player = Child.start('bag_play', player_argv, logs / 'bag_play.log', env)
         children.append(player)
-        deadline = time.monotonic() + length + 90.0
         next_progress = time.monotonic() + PROGRESS_PERIOD_S
-        while player.running():
-            if not graph.running():
-                raise ClosedLoopError(f'{label}: the graph stopped during playback (log: '
-                                      f'{graph.log})')
-            if time.monotonic() > deadline:
-                raise ClosedLoopError(f'{label}: bag_play did not finish within '
-                                      f'{length + 90:.0f} s (log: {player.log})')
+
+        def report_progress() -> None:
+            nonlocal next_progress
             if time.monotonic() >= next_progress:
                 lines = [line for line in player.text().splitlines() if line.startswith(
                     'bag_play:')]
                 if lines:
                     print(f'closed_loop: {label}: {lines[-1]}', flush=True)
                 next_progress += PROGRESS_PERIOD_S
-            time.sleep(0.2)
+
+        _wait_until(lambda: not player.running(), graph, time.monotonic() + length + 90.0,
+                    lambda: f'{label}: the graph stopped during playback (log: {graph.log})',
+                    f'{label}: bag_play did not finish within {length + 90:.0f} s (log: '
+                    f'{player.log})', report_progress)
         if player.process.returncode != 0:
             raise ClosedLoopError(f'{label}: bag_play failed with status '
                                   f'{player.process.returncode} (log: {player.log})')

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Callable, Sequence
 
-from ..model.parameters import SPECS, MskParameters
+from ..model.parameters import MVC_PARAMETERS, SPECS, MskParameters
 from ..recordings.trial import Trial
 from ..recordings.trial_io import SIDES, parse_columns
 
@@ -50,7 +50,7 @@ def add_trial_options(parser: argparse.ArgumentParser) -> None:
 def warn_if_uncalibrated(tool: str, trials: Sequence[Trial], params: MskParameters) -> None:
     """One ``warning:`` line on stderr when raw EMG meets the default MVC values (1 V, not a
     calibration): the envelopes would be about 1e-4 and the muscles barely active."""
-    defaults = (SPECS['emg.mvc_dorsiflexor'].default, SPECS['emg.mvc_plantarflexor'].default)
+    defaults = tuple(SPECS[name].default for name in MVC_PARAMETERS)
     raw = [trial.name for trial in trials if not trial.is_envelope]
     if raw and (params.emg.mvc_dorsiflexor, params.emg.mvc_plantarflexor) == defaults:
         print(f'{tool}: warning: raw EMG ({", ".join(raw)}) with the default emg.mvc_* = 1 V, '

@@ -21,13 +21,12 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
-
 from .common import add_trial_options, run_command, trial_options, warn_if_uncalibrated
 from ..evaluation.windows import WHOLE, fraction_ranges, parse_time_range
 from ..fitting.errors import FitError
 from ..fitting.fit import FitResult, fit, parse_fixed
 from ..fitting.search import DEFAULT_METHOD, METHODS
+from ..model.conventions import radians_from_degrees
 from ..model.parameters import FIT_PARAMETERS, MskParameters, load_yaml, write_yaml
 from ..recordings.trial_io import REQUIRED_FOR_TORQUE, load_trial
 
@@ -38,7 +37,8 @@ def parse_feasible_range(text: str) -> tuple[float, float]:
     try:
         if not sep:
             raise ValueError
-        return float(np.deg2rad(float(low))), float(np.deg2rad(float(high)))
+        return (float(radians_from_degrees(float(low))),
+                float(radians_from_degrees(float(high))))
     except ValueError:
         raise FitError(f'--feasible-range {text!r} is not LOW:HIGH in degrees, e.g. '
                        '--feasible-range=-40:35') from None

@@ -30,7 +30,6 @@ from emg_ankle_control.recordings.trial import Trial
 from emg_ankle_control.recordings.trial_io import MIN_RAW_EMG_RATE, load_trial
 
 WALKING_BAG = 'walking_subject06'
-WALKING_SOURCE = 'ceinms-rt-subject06-walk36'   # the real trial, in resources.data_dir()
 WALKING_ATTRIBUTION = ('LICENSE', 'SOURCE.md')
 SYNTHETIC_BAGS = ('sit_to_stand', 'standing_on_toes', 'squatting', 'seated',
                   synthetic.MVC_TASK, 'walking')
@@ -111,7 +110,7 @@ def make_bags(output: Path, names: list[str], seed: int, sample_rate: float,
     for name in names:
         if name == WALKING_BAG:
             counts = make_walking_bag(output, walking_source or
-                                      resources.data_dir() / WALKING_SOURCE)
+                                      resources.data_dir() / resources.REAL_WALKING_TRIAL)
         else:
             counts = make_synthetic_bag(output, name, seed + SYNTHETIC_BAGS.index(name),
                                         sample_rate, mains_frequency)
@@ -133,8 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--mains-frequency', type=float, choices=(50.0, 60.0), default=50.0,
                         help='mains interference frequency, Hz (default %(default)g)')
     parser.add_argument('--walking-source', type=Path,
-                        help=f'directory of the real walking trial (default data/{WALKING_SOURCE}'
-                             f' of ${resources.ROOT_ENV} or of the installed package)')
+                        help='directory of the real walking trial (default '
+                             f'data/{resources.REAL_WALKING_TRIAL} of ${resources.ROOT_ENV} or of '
+                             'the installed package)')
     trial = parser.add_argument_group('a bag of a trial (instead of the bundled bags)')
     trial.add_argument('--trial', type=Path, metavar='PATH',
                        help='trial file or directory (any format of predict / fit)')

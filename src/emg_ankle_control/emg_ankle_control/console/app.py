@@ -31,7 +31,7 @@ from textual.widgets import Footer, Input, ProgressBar, Static
 from emg_ankle_control.console import plot, state
 from emg_ankle_control.console.recording import Recording, RecordingError
 from emg_ankle_control.console.ros_link import RATE_TOPICS, RosLink, View
-from emg_ankle_control.topics import EMG_CHANNELS
+from emg_ankle_control.topics import BAG_RECORD_NODE, EMG_CHANNELS
 
 REFRESH_S = 0.1
 PLOT_HEIGHT = 9
@@ -241,7 +241,7 @@ class ConsoleApp(App):
         """Stop once ``bag_record`` is on the graph: before, it may not yet have its SIGINT
         handler (a loaded machine takes seconds to import rclpy), and would die unfinished."""
         deadline = time.monotonic() + RECORDER_START_S
-        while (self.recording.running() and not self.link.sees_node('bag_record')
+        while (self.recording.running() and not self.link.sees_node(BAG_RECORD_NODE)
                and time.monotonic() < deadline):
             time.sleep(0.1)
         self.link.note(f'recording: {self.recording.stop()}')

@@ -26,20 +26,23 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 
 from emg_ankle_control.console import state
 from emg_ankle_control.model import parameters as model_parameters
-from emg_ankle_control.topics import (ACTIVATION_NODE, DRIVER_NODE, EMG_CHANNELS, GRAPH_NODES,
-                                      SERVICE_CALIBRATE_MVC, SERVICE_SET_ENABLED,
-                                      TOPIC_ACTIVATION, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
-                                      TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND,
-                                      driver_name, full_name)
+from emg_ankle_control.model.parameters import MVC_PARAMETERS
+from emg_ankle_control.topics import (ACTIVATION_NODE, BAG_RECORD_NODE, DRIVER_NODE,
+                                      EMG_CHANNELS, GRAPH_NODES, MSK_NODE, SERVICE_CALIBRATE_MVC,
+                                      SERVICE_SET_ENABLED, TOPIC_ACTIVATION, TOPIC_COMMAND_LATENCY,
+                                      TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_STATE, TOPIC_RAW_EMG,
+                                      TOPIC_TORQUE_COMMAND, ActivationPacketError,
+                                      activation_arrays, driver_name, full_name,
+                                      monitor_qos_profile, stamp_age_s)
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation, ProsthesisState
 from emg_ankle_msgs.srv import CalibrateMvc, SetEnabled
+from vsem_driver.interface import DRIVER_STATUS_NAME, safety_parameter
 from vsem_driver.runtime import make_executor
 
 SPIN_TIMEOUT_S = 0.02
@@ -47,13 +50,11 @@ NODE_LIST_PERIOD_S = 0.2
 # Every n-th message of a 1 kHz topic is decoded for the plots (all are counted for the rate).
 DECODE_EVERY = 10
 ANSWER_TIMEOUT_S = 30.0   # a node that just ended a long callback (calibrate_mvc) can be slow
-MONITOR_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
-                         history=HistoryPolicy.KEEP_LAST)
 SET_ENABLED = driver_name(SERVICE_SET_ENABLED)
 CALIBRATE = full_name(ACTIVATION_NODE, SERVICE_CALIBRATE_MVC)
 COMMAND_LATENCY = driver_name(TOPIC_COMMAND_LATENCY)
-LIMIT_PARAMETERS = ('safety.min_ankle_angle', 'safety.max_ankle_angle', 'safety.soft_limit_margin')
-MVC_PARAMETERS = ('emg.mvc_dorsiflexor', 'emg.mvc_plantarflexor')
+LIMIT_PARAMETERS = tuple(safety_parameter(field) for field in
+                         ('min_ankle_angle', 'max_ankle_angle', 'soft_limit_margin'))
 RATE_TOPICS = (TOPIC_RAW_EMG, TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE)
 LOG_LINES = 8
 
@@ -171,7 +172,7 @@ class RosLink:
                 device_torque=self.traces['device'].resampled(now, bins),
                 angle=self.traces['angle'].resampled(now, bins), limits=self.limits,
                 prosthesis=self.prosthesis, driver=self.driver,
-                recorder_on_graph='bag_record' in self.graph.nodes,
+                recorder_on_graph=BAG_RECORD_NODE in self.graph.nodes,
                 calibration=(guide.phase, step, left, done, guide.found, guide.previous,
                              guide.message),
                 log=list(self.log[-LOG_LINES:]))
@@ -183,20 +184,20 @@ class RosLink:
 
     def _build(self) -> None:
         node = self._node
+        qos = monitor_qos_profile()
         for topic, kind in ((TOPIC_RAW_EMG, None), (TOPIC_ACTIVATION, MuscleActivation),
                             (TOPIC_TORQUE_COMMAND, AnkleTorque),
                             (TOPIC_PROSTHESIS_STATE, ProsthesisState)):
             node.create_subscription(
                 kind or EmgSamples, topic,
                 lambda data, topic=topic, kind=kind: self._on_stream(topic, kind, data),
-                MONITOR_QOS, raw=True)
-        node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics,
-                                 MONITOR_QOS)
-        node.create_subscription(Float64, COMMAND_LATENCY, self._on_command_latency, MONITOR_QOS)
+                qos, raw=True)
+        node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, qos)
+        node.create_subscription(Float64, COMMAND_LATENCY, self._on_command_latency, qos)
         self._set_enabled = node.create_client(SetEnabled, SET_ENABLED)
         self._calibrate = node.create_client(CalibrateMvc, CALIBRATE)
         self._parameters = {name: AsyncParameterClient(node, name)
-                            for name in (ACTIVATION_NODE, 'msk_node', DRIVER_NODE)}
+                            for name in (ACTIVATION_NODE, MSK_NODE, DRIVER_NODE)}
 
     def _run(self) -> None:
         next_nodes = 0.0
@@ -227,15 +228,16 @@ class RosLink:
             self.rates[topic].add(now)
             self.graph.message(now)
             if isinstance(message, MuscleActivation):
-                self.activation = {
-                    EMG_CHANNELS[0]: message.activation_dorsiflexor[-1],
-                    EMG_CHANNELS[1]: message.activation_plantarflexor[-1]}
+                try:
+                    last = activation_arrays(message)[2][:, -1]
+                except ActivationPacketError:
+                    pass   # a malformed packet: the last good values stay
+                else:
+                    self.activation = dict(zip(EMG_CHANNELS, last.tolist()))
             elif isinstance(message, AnkleTorque):
                 self.traces['model'].add(now, message.torque)
-                latency = (self._node.get_clock().now().nanoseconds
-                           - message.header.stamp.sec * 1_000_000_000
-                           - message.header.stamp.nanosec) * 1e-9
-                self.latency.add(now, latency)
+                self.latency.add(now, stamp_age_s(message.header.stamp,
+                                                  self._node.get_clock().now().nanoseconds))
             elif isinstance(message, ProsthesisState):
                 self.traces['device'].add(now, message.loadcell_torque)
                 self.traces['angle'].add(now, message.ankle_angle)
@@ -244,9 +246,9 @@ class RosLink:
         with self._lock:
             for status in array.status:
                 values = {kv.key: kv.value for kv in status.values}
-                if status.name.startswith(DRIVER_NODE):
+                if status.name == DRIVER_STATUS_NAME:
                     self.driver = state.driver_status(status.level, status.message, values)
-                elif status.name == 'activation_node':
+                elif status.name == ACTIVATION_NODE:
                     self.activation_status = status.message
                     self.quality = state.emg_quality(status.message)
 
@@ -354,7 +356,7 @@ class RosLink:
         if busy:
             self.note('calibration: one is running already')
             return
-        client = self._parameters['activation_node']
+        client = self._parameters[ACTIVATION_NODE]
         if not (client.services_are_ready() and self._calibrate.service_is_ready()):
             self.note('calibration: the activation node is not available')
             return
@@ -390,7 +392,7 @@ class RosLink:
                       else done)
             if not failed and then is not None:
                 then()
-        self._wait(self._parameters['activation_node'].set_parameters(
+        self._wait(self._parameters[ACTIVATION_NODE].set_parameters(
             [Parameter(name, value=float(v)) for name, v in zip(MVC_PARAMETERS, values)]),
             answer, what='calibration values')
 
@@ -409,8 +411,7 @@ class RosLink:
             self.note('calibration: not written: the activation node has no parameter_file')
             return
         try:
-            params = model_parameters.replace(model_parameters.load_yaml(path),
-                                              **dict(zip(MVC_PARAMETERS, found)))
+            params = model_parameters.with_mvc(model_parameters.load_yaml(path), found)
             model_parameters.write_yaml(
                 params, path, header_comment='MVC values written by the operator console '
                 '(calibrate_mvc: mean of the three highest clear envelope peaks per muscle)')

@@ -23,7 +23,14 @@ import enum
 import math
 
 from emg_ankle_control.model.emg_quality import QUALITY_TEXT
-from emg_ankle_control.topics import EMG_CHANNELS, GRAPH_NODES
+from emg_ankle_control.topics import (DRIVER_NODE, EMG_CHANNELS, GRAPH_NODES, MSK_NODE,
+                                      PARAMETER_MAX_ANGLE_AGE, PARAMETER_TORQUE_SCALE,
+                                      quality_problems)
+from vsem_driver.interface import (COMMAND_PUBLISHERS_SEPARATOR, KEY_COMMAND_PUBLISHERS,
+                                   KEY_DEVICE_ENABLED, KEY_DEVICE_FAULTS, KEY_DRIVER_FAULTS,
+                                   KEY_MESSAGES_DROPPED_UNPUBLISHED, KEY_STALE_COMMANDS_DROPPED,
+                                   KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, KEY_STALLS_IN_WINDOW,
+                                   safety_parameter)
 
 # No message on any topic of the loop for this long: the graph is shown as lost.
 LOST_AFTER_S = 1.0
@@ -119,7 +126,7 @@ class GraphWatch:
 
 @dataclasses.dataclass(frozen=True)
 class DriverStatus:
-    """The driver's ``/diagnostics`` status (``vsem_driver_node._publish_diagnostics``)."""
+    """The driver's ``/diagnostics`` status (``vsem_driver.driver_node``)."""
 
     level: int
     message: str
@@ -142,32 +149,32 @@ def _integer(values: dict, key: str) -> int:
 
 def driver_status(level: int, message: str, values: dict[str, str]) -> DriverStatus:
     """Fields of the driver's diagnostic status from its level, message and key-values."""
-    publishers = tuple(p for p in values.get('command_publishers', '').split(', ') if p)
+    publishers = tuple(p for p in values.get(KEY_COMMAND_PUBLISHERS, '').split(
+        COMMAND_PUBLISHERS_SEPARATOR) if p)
     return DriverStatus(
-        level=level, message=message, driver_faults=values.get('driver_faults', ''),
-        device_faults=values.get('device_faults', ''),
-        device_enabled=values.get('device_enabled', '') == 'True',
+        level=level, message=message, driver_faults=values.get(KEY_DRIVER_FAULTS, ''),
+        device_faults=values.get(KEY_DEVICE_FAULTS, ''),
+        device_enabled=values.get(KEY_DEVICE_ENABLED, '') == str(True),
         command_publishers=publishers,
-        stalls_in_window=_integer(values, 'stalls_in_window'),
-        stale_commands_dropped_after_stall=_integer(values, 'stale_commands_dropped_after_stall'),
-        stale_commands_dropped=_integer(values, 'stale_commands_dropped'),
-        messages_dropped_unpublished=_integer(values, 'messages_dropped_unpublished'))
+        stalls_in_window=_integer(values, KEY_STALLS_IN_WINDOW),
+        stale_commands_dropped_after_stall=_integer(values,
+                                                    KEY_STALE_COMMANDS_DROPPED_AFTER_STALL),
+        stale_commands_dropped=_integer(values, KEY_STALE_COMMANDS_DROPPED),
+        messages_dropped_unpublished=_integer(values, KEY_MESSAGES_DROPPED_UNPUBLISHED))
 
 
 def emg_quality(message: str) -> dict[str, list[str]]:
     """Per EMG channel, the quality problems the activation node's status message names.
 
-    The node names each current problem as ``'<text>: <channel>'`` joined by ``'; '``
-    (``activation_node._report_quality``, texts
-    :data:`~emg_ankle_control.model.emg_quality.QUALITY_TEXT`);
-    a channel without one is ``[]`` (good).
+    The node names each current problem by its text
+    (:data:`~emg_ankle_control.model.emg_quality.QUALITY_TEXT`) and channel
+    (:func:`emg_ankle_control.topics.quality_message`); a channel without one is ``[]`` (good).
     """
     found: dict[str, list[str]] = {channel: [] for channel in EMG_CHANNELS}
-    for part in message.split('; '):
-        text, _, channel = part.rpartition(': ')
-        for kind, kind_text in QUALITY_TEXT.items():
-            if text == kind_text and channel in found:
-                found[channel].append(kind)
+    kinds = {text: kind for kind, text in QUALITY_TEXT.items()}
+    for text, channel in quality_problems(message):
+        if text in kinds and channel in found:
+            found[channel].append(kinds[text])
     return found
 
 
@@ -303,11 +310,11 @@ class RuntimeParameter:
 
 
 RUNTIME_PARAMETERS = (
-    RuntimeParameter('msk_node', 'torque_scale', 0.0, 1.0, True, '',
+    RuntimeParameter(MSK_NODE, PARAMETER_TORQUE_SCALE, 0.0, 1.0, True, '',
                      'gain on the model torque before it is commanded'),
-    RuntimeParameter('msk_node', 'max_angle_age', 0.0, 1.0, False, 's',
+    RuntimeParameter(MSK_NODE, PARAMETER_MAX_ANGLE_AGE, 0.0, 1.0, False, 's',
                      'an older ankle angle means no torque command'),
-    RuntimeParameter('vsem_driver_node', 'safety.max_torque', 0.0, 500.0, False, 'N*m',
+    RuntimeParameter(DRIVER_NODE, safety_parameter('max_torque'), 0.0, 500.0, False, 'N*m',
                      'saturation of the torque sent (read on configure)'),
 )
 

@@ -35,9 +35,10 @@ from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model.conventions import degrees_from_radians
 from emg_ankle_control.topics import (NS_PER_S, TOPIC_ACTIVATION, TOPIC_INTACT_GRF,
                                       TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
-                                      TOPIC_TORQUE_COMMAND, TOPIC_TYPES, AnkleSeriesError,
-                                      ankle_series, sample_time_ns, stamp_to_ns)
-from vsem_driver.interface import describe_faults
+                                      TOPIC_TORQUE_COMMAND, TOPIC_TYPES, ActivationPacketError,
+                                      AnkleSeriesError, activation_arrays, ankle_series,
+                                      sample_time_ns, stamp_to_ns)
+from vsem_driver.interface import describe_faults, ns_age_s
 
 from .errors import EvaluationError
 from .figures import draw_average, draw_repetition_comparison
@@ -215,15 +216,16 @@ def series_from_messages(path: Path, messages: dict[str, list]) -> ClosedLoopSer
         np.array([_stamp(m) for m in commands], dtype=np.int64),
         np.array([m.torque for m in commands], dtype=float))
 
-    activation_stamps, activation_ta, activation_gas = [], [], []
+    activation_stamps, activations = [], []
     for m in messages[TOPIC_ACTIVATION]:
-        n = m.samples_per_channel
-        activation_stamps.append([sample_time_ns(m, k) for k in range(n)])
-        activation_ta.append(np.asarray(m.activation_dorsiflexor, dtype=float))
-        activation_gas.append(np.asarray(m.activation_plantarflexor, dtype=float))
+        try:
+            activations.append(activation_arrays(m)[2])
+        except ActivationPacketError as error:
+            raise bagio.BagError(f'{path}: {TOPIC_ACTIVATION} {error}') from None
+        activation_stamps.append([sample_time_ns(m, k) for k in range(m.samples_per_channel)])
+    activation = np.concatenate(activations, axis=1)
     activation_stamps, activation_ta, activation_gas = _sorted(
-        np.concatenate(activation_stamps).astype(np.int64), np.concatenate(activation_ta),
-        np.concatenate(activation_gas))
+        np.concatenate(activation_stamps).astype(np.int64), activation[0], activation[1])
 
     try:
         joint_stamps, intact_angle, _, intact_torque = ankle_series(
@@ -265,7 +267,7 @@ def series_from_messages(path: Path, messages: dict[str, list]) -> ClosedLoopSer
         return np.interp(grid - start, (stamps - start).astype(float), values)
 
     return ClosedLoopSeries(
-        time=(grid - start) / NS_PER_S, sample_rate=NS_PER_S / period_ns, stamp0_ns=int(start),
+        time=ns_age_s(start, grid), sample_rate=NS_PER_S / period_ns, stamp0_ns=int(start),
         activation_dorsiflexor=on_grid(activation_stamps, activation_ta),
         activation_plantarflexor=on_grid(activation_stamps, activation_gas),
         model_torque=on_grid(command_stamps, model_torque),
@@ -301,7 +303,7 @@ def safety_summary(messages: dict[str, list], stamp0_ns: int, max_torque: float
         for name in names:
             target = (before if stamp < first_command else
                       during if stamp <= last_command else after)
-            target.setdefault(name, (stamp - stamp0_ns) / NS_PER_S)
+            target.setdefault(name, ns_age_s(stamp0_ns, stamp))
         if bits & ~seen and state.fault_text and state.fault_text not in texts:
             texts.append(state.fault_text)
         seen = bits

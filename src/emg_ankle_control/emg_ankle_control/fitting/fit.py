@@ -15,6 +15,7 @@ import numpy as np
 
 from ..evaluation.metrics import r2 as r_squared
 from ..evaluation.windows import TimeRange, window_slice
+from ..model.conventions import radians_from_degrees
 from ..model.parameters import (FIT_PARAMETERS, SPECS, MskParameters, ParameterError, replace,
                                 to_flat)
 from ..recordings.trial import Trial
@@ -161,7 +162,7 @@ def on_bounds(params: MskParameters, free: Sequence[str]) -> dict[str, str]:
 
 
 #: Spacing of the angles at which ``fit(feasible_range=...)`` checks the geometry, rad (1 deg).
-FEASIBLE_STEP = np.deg2rad(1.0)
+FEASIBLE_STEP = float(radians_from_degrees(1.0))
 
 
 def feasible_angles(feasible_range: tuple[float, float] | None) -> np.ndarray | None:

@@ -127,9 +127,9 @@ def search_multistart(batch: Batch, dimensions: int, rng: np.random.Generator,
 #: Method name -> (minimiser, keyword settings). ``de`` is the tuned default (docs/fitting.md):
 #: a small population (3 x 12 members), ``currenttobest1bin`` and a high crossover rate, whole
 #: generations per call. ``de-scipy`` is ``differential_evolution`` with scipy's default
-#: settings (one candidate per call), the benchmark's reference point. ``de-p5`` is the former
-#: default (popsize 5, ``best1bin``), with which config/fitted_subject06.yaml and the results
-#: table of docs/fitting.md were made.
+#: settings (one candidate per call), the benchmark's reference point. ``de-p5`` (popsize 5,
+#: ``best1bin``) is the method of config/fitted_subject06.yaml and of the results table of
+#: docs/fitting.md.
 METHODS: dict[str, tuple[Callable[..., SearchResult], dict]] = {
     'de': (search_differential_evolution,
            {'popsize': 3, 'strategy': 'currenttobest1bin', 'recombination': 0.9, 'tol': 0.01,

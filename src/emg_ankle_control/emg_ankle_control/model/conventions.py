@@ -22,11 +22,6 @@ def model_angle_from_clinical(ankle_angle: ArrayLike) -> np.ndarray:
     return RIGHT_ANGLE - np.asarray(ankle_angle, dtype=float)
 
 
-def clinical_from_model_angle(theta: ArrayLike) -> np.ndarray:
-    """Clinical ankle angle (rad, + dorsiflexion) from the paper's model angle theta (rad)."""
-    return RIGHT_ANGLE - np.asarray(theta, dtype=float)
-
-
 def model_velocity_from_clinical(ankle_velocity: ArrayLike) -> np.ndarray:
     """d theta/dt (rad/s) from the clinical ankle velocity (rad/s, + dorsiflexion): its negative."""
     return -np.asarray(ankle_velocity, dtype=float)

@@ -14,10 +14,9 @@ import numpy as np
 from scipy import signal
 from scipy.signal import _sigtools
 
-from .parameters import MskParameters, ParameterError, check_sample_rate, replace
+from ..topics import EMG_CHANNELS
+from .parameters import MskParameters, ParameterError, check_sample_rate, with_mvc
 
-# EMG channel names of the project (docs/architecture.md): row 0 and row 1 of every (2, n) array.
-CHANNELS = ('tibialis_anterior', 'gastrocnemius_medialis')
 # A "clear" MVC peak (mvc_from_envelope): prominence of at least this fraction of the recording's
 # maximum, and at least MVC_MIN_SEPARATION seconds from a higher peak.
 MVC_PROMINENCE_FRACTION = 0.5
@@ -217,7 +216,7 @@ def mvc_from_envelope(envelope: np.ndarray, sample_rate: float, channel: str) ->
 
 def unit_mvc(params: MskParameters) -> MskParameters:
     """``params`` with both MVC values 1: envelopes then stay in the unit of the raw EMG."""
-    return replace(params, **{'emg.mvc_dorsiflexor': 1.0, 'emg.mvc_plantarflexor': 1.0})
+    return with_mvc(params, (1.0, 1.0))
 
 
 def mvc_from_recording(params: MskParameters, sample_rate: float,
@@ -228,5 +227,6 @@ def mvc_from_recording(params: MskParameters, sample_rate: float,
     through :func:`mvc_from_envelope`.
     """
     envelope = EmgProcessor(unit_mvc(params), sample_rate).process(raw)
-    ta, gas = (mvc_from_envelope(row, sample_rate, name) for row, name in zip(envelope, CHANNELS))
+    ta, gas = (mvc_from_envelope(row, sample_rate, name)
+               for row, name in zip(envelope, EMG_CHANNELS))
     return ta, gas

@@ -17,11 +17,15 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 import yaml
 
+from .conventions import radians_from_degrees
+
 MUSCLES = ('dorsiflexor', 'plantarflexor')
 GEOMETRIES = ('paper', 'consistent')
 # What emg.mvc_* are: maximal voluntary contractions (II.B), or the peak of the trial itself
 # (calibrate --mvc-from-trial, for trials without an MVC recording: not MVC-normalised).
 NORMALISATIONS = ('mvc', 'trial_peak')
+# The MVC values of the two EMG channels (II.B), in channel order: dorsiflexor, plantarflexor.
+MVC_PARAMETERS = ('emg.mvc_dorsiflexor', 'emg.mvc_plantarflexor')
 # The section of the YAML file every node and tool reads (node-specific settings go under the
 # node's own name, which load_yaml ignores).
 YAML_SECTION = '/**'
@@ -34,6 +38,11 @@ MAX_SAMPLE_RATE = 100_000.0
 
 class ParameterError(ValueError):
     """A parameter value outside its range, of the wrong type, or unknown (one-line message)."""
+
+
+def _radians(degrees: float) -> float:
+    """A default given in degrees (Table I), in rad (:mod:`.conventions`)."""
+    return float(radians_from_degrees(degrees))
 
 
 def check_sample_rate(sample_rate: float) -> float:
@@ -121,7 +130,7 @@ def _muscle_specs(muscle: str, max_force: float, force_range: tuple[float, float
                       f'l_o of the {muscle} (eqs. 4, 6, 9, 11), Table I'),
         ParameterSpec(f'{muscle}.max_moment_arm', moment_arm, 0.01, 0.065, 'm',
                       f'r_max of the {muscle} (eq. 3), Table I'),
-        ParameterSpec(f'{muscle}.pennation_at_optimal', pennation, 0.0, math.radians(30.0), 'rad',
+        ParameterSpec(f'{muscle}.pennation_at_optimal', pennation, 0.0, _radians(30.0), 'rad',
                       f'phi_ref of the {muscle} (eqs. 4, 6); {anatomy}, {pennation_source}'),
         ParameterSpec(f'{muscle}.tendon_slack_length', slack, 0.0, 0.6, 'm',
                       f'l_slack of the {muscle} (eq. 4, rigid tendon); {anatomy}, Delp 1990'),
@@ -140,9 +149,9 @@ SCHEMA: tuple[ParameterSpec, ...] = (
                   'order of the Butterworth high-pass (II.B)'),
     ParameterSpec('emg.envelope_window', 0.1, 0.005, 1.0, 's',
                   'length of the causal moving average of the rectified EMG (II.B)'),
-    ParameterSpec('emg.mvc_dorsiflexor', 1.0, 1e-9, 100.0, 'V',
+    ParameterSpec(MVC_PARAMETERS[0], 1.0, 1e-9, 100.0, 'V',
                   'MVC envelope value of the tibialis anterior channel (1 for envelopes)'),
-    ParameterSpec('emg.mvc_plantarflexor', 1.0, 1e-9, 100.0, 'V',
+    ParameterSpec(MVC_PARAMETERS[1], 1.0, 1e-9, 100.0, 'V',
                   'MVC envelope value of the medial gastrocnemius channel (1 for envelopes)'),
     ParameterSpec('emg.normalisation', 'mvc', None, None, '',
                   'what emg.mvc_* are: mvc (maximal contractions, II.B) or trial_peak (the '
@@ -153,16 +162,16 @@ SCHEMA: tuple[ParameterSpec, ...] = (
     ParameterSpec('geometry', 'paper', None, None, '',
                   'eq. 4 as printed (paper) or with the dorsiflexor lengthening in '
                   'plantarflexion (consistent); docs/model.md', choices=GEOMETRIES),
-    ParameterSpec('theta_ref', math.radians(70.0), 1.2217, 2.2690, 'rad',
+    ParameterSpec('theta_ref', _radians(70.0), 1.2217, 2.2690, 'rad',
                   'theta_ref of the plantarflexor = theta_max of the dorsiflexor (eq. 4), '
                   'model angle, Table I (70-130 deg)'),
-    ParameterSpec('theta_max', math.radians(112.0), 1.2217, 2.2690, 'rad',
+    ParameterSpec('theta_max', _radians(112.0), 1.2217, 2.2690, 'rad',
                   'theta_max of the plantarflexor = theta_ref of the dorsiflexor (eqs. 3-4), '
                   'model angle, Table I (70-130 deg)'),
     *_muscle_specs('dorsiflexor', 1800.0, (500.0, 4000.0), 0.065, (0.02, 0.145), 0.0449,
-                   math.radians(5.0), 0.223, 'Delp 1990'),
+                   _radians(5.0), 0.223, 'Delp 1990'),
     *_muscle_specs('plantarflexor', 4800.0, (500.0, 6000.0), 0.0402, (0.02, 0.06), 0.0375,
-                   math.radians(17.0), 0.408, 'Delp 1990'),
+                   _radians(17.0), 0.408, 'Delp 1990'),
     ParameterSpec('contraction.width', 0.56, 0.1, 2.0, '', 'w of the force-length curve (eq. 9)'),
     ParameterSpec('contraction.max_velocity', 10.0, 1.0, 30.0, 'l_o/s',
                   'v_max of eq. 10 in optimal fibre lengths per second'),
@@ -327,6 +336,12 @@ def from_flat(values: Mapping[str, Any]) -> MskParameters:
 def replace(params: MskParameters, **dotted: Any) -> MskParameters:
     """A validated copy with some changed: ``replace(p, **{'dorsiflexor.delay': 0.05})``."""
     return from_flat({**to_flat(params), **dotted})
+
+
+def with_mvc(params: MskParameters, mvc: tuple[float, float]) -> MskParameters:
+    """A validated copy with the MVC values ``mvc = (dorsiflexor, plantarflexor)`` (II.B)."""
+    return replace(params, **{name: float(value) for name, value in zip(MVC_PARAMETERS, mvc,
+                                                                         strict=True)})
 
 
 # Parameter names have at most this many dotted parts (dorsiflexor.max_isometric_force).

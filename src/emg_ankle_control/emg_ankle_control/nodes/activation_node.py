@@ -38,11 +38,11 @@ from emg_ankle_control.model import emg as model_emg
 from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.nodes.common import (Health, ModelParameterGuard, declare_model_parameters,
                                             declare_node_parameters, refuse_unknown_overrides)
-from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
+from emg_ankle_control.topics import (ACTIVATION_NODE, DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL,
                                       SERVICE_CALIBRATE_MVC, STREAM_QOS, TOPIC_ACTIVATION,
                                       TOPIC_RAW_EMG, EmgPacketError, MissingChannelError,
-                                      channel_rows, emg_samples, float64_sequence,
-                                      packet_duration_ns, stamp_to_ns)
+                                      activation_message, channel_rows, emg_samples,
+                                      packet_duration_ns, quality_message, stamp_to_ns)
 from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
 from emg_ankle_msgs.srv import CalibrateMvc
 from vsem_driver.runtime import NodeConfigurationError, run_node
@@ -64,7 +64,7 @@ MAX_CALIBRATION_S = 120.0
 
 class ActivationNode(Node):
     def __init__(self):
-        super().__init__('activation_node')
+        super().__init__(ACTIVATION_NODE)
         self.settings = declare_node_parameters(self, NODE_DEFAULTS)
         refuse_unknown_overrides(self, NODE_DEFAULTS)
         if self.settings['input'] not in INPUT_MODES:
@@ -84,7 +84,7 @@ class ActivationNode(Node):
         self._next_stamp = None  # ns, where the next packet should start
         self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
                                          self._check_node_parameters)
-        self.health = Health(self, 'activation_node')
+        self.health = Health(self, ACTIVATION_NODE)
         self._sample_rate = None
         self._last_sequence = None
         self._resume_after = -math.inf  # ns: drop packets acquired before this time (calibration)
@@ -170,16 +170,8 @@ class ActivationNode(Node):
         self._ensure_filters(msg.sample_rate)
         envelope = block if msg.is_envelope else self.emg_processor.process(block)
         neural, activation = self.activation_dynamics.process(envelope)
-        out = MuscleActivation(header=msg.header, sequence=msg.sequence,
-                               sample_rate=msg.sample_rate,
-                               samples_per_channel=msg.samples_per_channel)
-        out.envelope_dorsiflexor = float64_sequence(envelope[0])
-        out.envelope_plantarflexor = float64_sequence(envelope[1])
-        out.neural_dorsiflexor = float64_sequence(neural[0])
-        out.neural_plantarflexor = float64_sequence(neural[1])
-        out.activation_dorsiflexor = float64_sequence(activation[0])
-        out.activation_plantarflexor = float64_sequence(activation[1])
-        self.publisher.publish(out)
+        self.publisher.publish(activation_message(MuscleActivation, msg.header, msg.sequence,
+                                                  msg.sample_rate, envelope, neural, activation))
         self.health.count('packets')
         # the quality watch only reports (on /diagnostics): it runs after the publish, off the
         # path of the torque command (about 140 us per 10-sample packet)
@@ -206,8 +198,8 @@ class ActivationNode(Node):
         if now != self._quality_flags:
             self._quality_flags = now
             if now:
-                self.health.set(DiagnosticStatus.WARN, '; '.join(
-                    sorted(f'{QUALITY_TEXT[kind]}: {channel}' for kind, channel in now)))
+                self.health.set(DiagnosticStatus.WARN, quality_message(
+                    (QUALITY_TEXT[kind], channel) for kind, channel in now))
             else:
                 self.health.set(DiagnosticStatus.OK, 'EMG quality ok')
 
@@ -281,10 +273,10 @@ class ActivationNode(Node):
             response.message = f'{found}; not applied (measure_only)'
             self.health.set(DiagnosticStatus.OK, response.message)
             return response
-        new = {'emg.mvc_dorsiflexor': response.mvc_dorsiflexor,
-               'emg.mvc_plantarflexor': response.mvc_plantarflexor}
         from rclpy.parameter import Parameter
-        result = self.set_parameters([Parameter(k, value=v) for k, v in new.items()])
+        result = self.set_parameters([Parameter(name, value=value) for name, value in zip(
+            model_parameters.MVC_PARAMETERS, (response.mvc_dorsiflexor,
+                                              response.mvc_plantarflexor))])
         if not all(r.successful for r in result):
             response.success = False
             response.message = '; '.join(r.reason for r in result if not r.successful)

@@ -32,7 +32,8 @@ from std_msgs.msg import Header, String
 from emg_ankle_control.fault_injection import EmgFaultInjector, FaultCommandError, Packet
 from emg_ankle_control.nodes.common import Health, declare_node_parameters, refuse_unknown_overrides
 from emg_ankle_control.nodes.emg_sources import ArraySource, EmgSource, IntactSample, LslSource
-from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL, STREAM_QOS,
+from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, EMG_ACQUISITION_NODE, EVENT_QOS,
+                                      PLANTARFLEXOR_CHANNEL, STREAM_QOS, TOPIC_INJECT_EMG_FAULT,
                                       TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, ankle_joint_state,
                                       emg_message, ns_to_stamp)
 from emg_ankle_msgs.msg import EmgSamples
@@ -91,14 +92,14 @@ def _file_source(settings: dict) -> ArraySource:
         trial = load_trial(settings['file_path'], envelope=FILE_EMG[settings['file_emg']])
     except (TrialError, OSError, ValueError) as error:
         raise NodeConfigurationError(f'file_path = {settings["file_path"]}: {error}') from None
-    return ArraySource(np.vstack([trial.emg_ta, trial.emg_gas]), trial.sample_rate,
+    return ArraySource(trial.emg, trial.sample_rate,
                        trial.is_envelope, trial.ankle_angle, trial.ankle_torque,
                        settings['loop'], settings['rate_factor'])
 
 
 class EmgAcquisitionNode(Node):
     def __init__(self):
-        super().__init__('emg_acquisition_node')
+        super().__init__(EMG_ACQUISITION_NODE)
         self.settings = s = declare_node_parameters(self, NODE_DEFAULTS)
         refuse_unknown_overrides(self, NODE_DEFAULTS)
         if s['source'] not in SOURCES:
@@ -118,15 +119,17 @@ class EmgAcquisitionNode(Node):
         if s['source'] == 'synthetic' and not 100.0 <= s['sample_rate'] <= MAX_SAMPLE_RATE:
             raise NodeConfigurationError(
                 f'sample_rate = {s["sample_rate"]} Hz is outside [100, {MAX_SAMPLE_RATE}] Hz')
-        self.health = Health(self, 'emg_acquisition_node')
+        self.health = Health(self, EMG_ACQUISITION_NODE)
         self.publisher = self.create_publisher(EmgSamples, TOPIC_RAW_EMG, STREAM_QOS.profile())
         self.intact_publisher = self.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES,
                                                       STREAM_QOS.profile())
         self.sequence = 0
         self.injector = None
         if s['allow_fault_injection']:
-            self.get_logger().warn('fault injection is allowed (~/inject_fault): tests only')
-            self.create_subscription(String, '~/inject_fault', self.on_inject_fault, 10)
+            self.get_logger().warn(f'fault injection is allowed ({TOPIC_INJECT_EMG_FAULT}): '
+                                   f'tests only')
+            self.create_subscription(String, TOPIC_INJECT_EMG_FAULT, self.on_inject_fault,
+                                     EVENT_QOS.profile())
         self.source: EmgSource
         if s['source'] == 'lsl':
             self.source = LslSource(s['lsl_stream_name'], s['lsl_stream_type'],
@@ -144,7 +147,7 @@ class EmgAcquisitionNode(Node):
     def on_tick(self) -> None:
         n = self.settings['samples_per_packet']
         now = self.get_clock().now().nanoseconds
-        if isinstance(self.source, ArraySource) and self.source.t0 is None:
+        if not self.source.started:
             self._start_clock(n, now)
         for packet in self.source.packets(n, now):
             if packet.intact is not None and self.settings['publish_intact']:
@@ -168,7 +171,7 @@ class EmgAcquisitionNode(Node):
         # the clock's phase is the timer's nominal tick time (not this tick's late start): the
         # first packet's last sample is acquired at that tick
         nominal = now + self.timer.time_until_next_call() - self.timer.timer_period_ns
-        self.source.start(nominal + settle - round((n - 1) * 1e9 / self.source.clock_rate))
+        self.source.start(nominal + settle, n)
 
     def _publish_intact(self, intact: IntactSample) -> None:
         self.intact_publisher.publish(ankle_joint_state(

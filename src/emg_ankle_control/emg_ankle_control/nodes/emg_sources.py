@@ -1,14 +1,16 @@
 """The EMG sources of ``emg_acquisition_node``, behind one interface: :class:`EmgSource`.
 
 A source cuts its EMG into packets of ``n`` samples per channel (TA, GAS), each stamped with the
-acquisition time (ROS time, ns) of its first sample; the node polls :meth:`EmgSource.packets`
-every :meth:`EmgSource.poll_period` and publishes what it yields.
+acquisition time (ROS time, ns) of its first sample, with the intact-side ankle where the source
+has it; the node starts a source that waits for it (:attr:`EmgSource.started`,
+:meth:`EmgSource.start`), polls :meth:`EmgSource.packets` every :meth:`EmgSource.poll_period`,
+publishes what it yields and stops once :attr:`EmgSource.finished`.
 
 - :class:`ArraySource`: a whole recording in memory (the synthetic subject, or a trial file)
   replayed on a clock of its own: sample k is acquired at ``t0 + k / (sample_rate *
   rate_factor)`` and a packet is yielded once its last sample's time has come (late polls catch
   up, nothing is skipped). Each packet carries the intact-side ankle at its last sample. The
-  clock waits for :meth:`ArraySource.start`.
+  clock waits for :meth:`EmgSource.start`.
 - :class:`LslSource`: a Lab Streaming Layer inlet. Most research EMG systems (Delsys, Noraxon,
   OpenBCI, ...) stream over LSL. The inlet resolves a stream by name (or by type when no name is
   given), takes the TA and GAS channels by index and cuts what arrives into packets. LSL time
@@ -18,13 +20,13 @@ every :meth:`EmgSource.poll_period` and publishes what it yields.
 from __future__ import annotations
 
 import abc
-import math
 from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
 
 from emg_ankle_control.model.msk import AngleVelocityEstimator
+from emg_ankle_control.topics import packets_due, sample_offset_ns
 from vsem_driver.runtime import NodeConfigurationError
 
 #: How often the node polls an LSL inlet, s.
@@ -54,6 +56,12 @@ class EmgSource(abc.ABC):
     sample_rate: float    # Hz, of the recording
     is_envelope: bool     # the samples are envelopes, not raw EMG
     finished: bool = False   # no more packets will come
+    samples: int = 0         # samples per channel yielded
+    started: bool = True     # False: no packets before start()
+
+    def start(self, first_packet_due: int, n: int) -> None:
+        """Start a source that waits for it (not :attr:`started`): its first packet of ``n``
+        samples is complete at ``first_packet_due`` (ROS time, ns). Others ignore it."""
 
     @abc.abstractmethod
     def poll_period(self, n: int) -> float:
@@ -79,8 +87,11 @@ class ArraySource(EmgSource):
         self.loop = loop
         self.clock_rate = self.sample_rate * rate_factor
         self.t0: int | None = None   # acquisition time of sample 0, ns (None: not started)
-        self.samples = 0             # samples yielded
         self._packets = 0
+
+    @property
+    def started(self) -> bool:
+        return self.t0 is not None
 
     @property
     def length(self) -> int:
@@ -93,13 +104,13 @@ class ArraySource(EmgSource):
             return idx % self.length
         return idx if idx[-1] < self.length else None
 
-    def start(self, t0: int) -> None:
-        """Start the clock: sample 0 is acquired at ``t0`` (ns)."""
-        self.t0 = t0
+    def start(self, first_packet_due: int, n: int) -> None:
+        """Start the clock: sample n - 1 is acquired at ``first_packet_due`` (ns)."""
+        self.t0 = first_packet_due - sample_offset_ns(n - 1, self.clock_rate)
 
     def sample_time(self, k: int) -> int:
         """Acquisition time of sample ``k`` of the stream, ns."""
-        return self.t0 + round(k * 1e9 / self.clock_rate)
+        return self.t0 + sample_offset_ns(k, self.clock_rate)
 
     def poll_period(self, n: int) -> float:
         return n / self.clock_rate
@@ -107,8 +118,8 @@ class ArraySource(EmgSource):
     def packets(self, n: int, now: int) -> Iterator[EmgPacket]:
         if self.t0 is None or now < self.t0 or self.finished:
             return
-        # every packet whose last sample's time has come (packet k ends at sample k n + n - 1)
-        due = math.floor(((now - self.t0) * 1e-9 * self.clock_rate + 1) / n + 1e-9)
+        # every packet whose last sample's time has come
+        due = packets_due(self.t0, now, self.clock_rate, n)
         while self._packets < due:
             idx = self.indices(self.samples, n)
             if idx is None:
@@ -171,5 +182,6 @@ class LslSource(EmgSource):
             self._samples = np.hstack([self._samples, data])
         while self._samples.shape[1] >= n:
             block, self._samples = self._samples[:, :n], self._samples[:, n:]
+            self.samples += n
             yield EmgPacket(round((self._first_stamp + lsl_to_ros) * 1e9), block)
             self._first_stamp += n / self.sample_rate

@@ -31,9 +31,11 @@ from sensor_msgs.msg import JointState
 from emg_ankle_control.model import msk as model_msk
 from emg_ankle_control.nodes.common import (Health, ModelParameterGuard, declare_model_parameters,
                                             declare_node_parameters, refuse_unknown_overrides)
-from emg_ankle_control.topics import (STREAM_QOS, TOPIC_ACTIVATION, TOPIC_INTACT_JOINT_STATES,
+from emg_ankle_control.topics import (MSK_NODE, PARAMETER_MAX_ANGLE_AGE, PARAMETER_TORQUE_SCALE,
+                                      STREAM_QOS, TOPIC_ACTIVATION, TOPIC_INTACT_JOINT_STATES,
                                       TOPIC_MSK_STATE, TOPIC_PROSTHESIS_STATE,
-                                      TOPIC_TORQUE_COMMAND, ankle_sample, ns_to_stamp,
+                                      TOPIC_TORQUE_COMMAND, ActivationPacketError,
+                                      activation_arrays, ankle_sample, ns_to_stamp,
                                       sample_time_ns, stamp_to_ns)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
 from vsem_driver.interface import CommandKeyError, load_key, sign_command
@@ -42,10 +44,10 @@ from vsem_driver.runtime import NodeConfigurationError, run_node
 NODE_DEFAULTS = {
     'angle_source': 'prosthesis',
     'angle_sync': 'latest',
-    'max_angle_age': 0.05,  # s
+    PARAMETER_MAX_ANGLE_AGE: 0.05,  # s
     # gain on the model's torque before it is commanded, [0, 1] (1: the model as fitted); the
     # open-loop seated task uses less (docs/closed_loop.md). Run-time settable.
-    'torque_scale': 1.0,
+    PARAMETER_TORQUE_SCALE: 1.0,
     # command authentication (docs/security.md): the key shared with vsem_driver_node, mode
     # 0600; commands are signed (HMAC-SHA256 in header.frame_id). '' = unsigned.
     'command_key_file': '',
@@ -59,7 +61,7 @@ MUSCLE_STATE_FIELDS = tuple(MuscleState.get_fields_and_field_types())
 
 class MskNode(Node):
     def __init__(self):
-        super().__init__('msk_node')
+        super().__init__(MSK_NODE)
         self.settings = declare_node_parameters(self, NODE_DEFAULTS)
         refuse_unknown_overrides(self, NODE_DEFAULTS)
         reason = self._check_node_parameters_values(self.settings)
@@ -73,7 +75,7 @@ class MskNode(Node):
         self.guard = ModelParameterGuard(self, declare_model_parameters(self), self._rebuild,
                                          self._check_node_parameters)
         self.model = model_msk.MuscleModel(self.guard.params)
-        self.health = Health(self, 'msk_node')
+        self.health = Health(self, MSK_NODE)
         # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
         self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
         self._pending: collections.deque = collections.deque()
@@ -95,13 +97,13 @@ class MskNode(Node):
             return f'angle_source = {values["angle_source"]!r} is not allowed: use one of {ANGLE_SOURCES}'
         if values.get('angle_sync', 'latest') not in ANGLE_SYNCS:
             return f'angle_sync = {values["angle_sync"]!r} is not allowed: use one of {ANGLE_SYNCS}'
-        age = values.get('max_angle_age', 0.05)
+        age = values.get(PARAMETER_MAX_ANGLE_AGE, NODE_DEFAULTS[PARAMETER_MAX_ANGLE_AGE])
         if not isinstance(age, (int, float)) or not 0 < age <= 1.0:
-            return f'max_angle_age = {age} s is outside (0, 1] s'
-        scale = values.get('torque_scale', 1.0)
+            return f'{PARAMETER_MAX_ANGLE_AGE} = {age} s is outside (0, 1] s'
+        scale = values.get(PARAMETER_TORQUE_SCALE, NODE_DEFAULTS[PARAMETER_TORQUE_SCALE])
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) \
                 or not 0.0 <= scale <= 1.0:
-            return f'torque_scale = {scale} is outside [0, 1]'
+            return f'{PARAMETER_TORQUE_SCALE} = {scale} is outside [0, 1]'
         return ''
 
     def _check_node_parameters(self, changes) -> str:
@@ -143,7 +145,7 @@ class MskNode(Node):
             self._pending.append((msg, time.monotonic()))
             self._process_pending()
             return
-        if not self._angles or time.monotonic() - self._angles[-1][3] > self.settings['max_angle_age']:
+        if not self._angles or time.monotonic() - self._angles[-1][3] > self.settings[PARAMETER_MAX_ANGLE_AGE]:
             self._stale('no fresh ankle angle: no torque command')
             return
         _, angle, velocity, _ = self._angles[-1]
@@ -161,7 +163,7 @@ class MskNode(Node):
                     self._stale('no ankle angle at or before the EMG sample time')
                     continue
                 self._publish(msg, angle, velocity)
-            elif time.monotonic() - received > self.settings['max_angle_age']:
+            elif time.monotonic() - received > self.settings[PARAMETER_MAX_ANGLE_AGE]:
                 self._pending.popleft()
                 self._stale('ankle angle late by more than max_angle_age: no torque command')
             else:
@@ -178,13 +180,13 @@ class MskNode(Node):
         self.health.set(DiagnosticStatus.WARN, text)
 
     def _publish(self, msg: MuscleActivation, angle: float, velocity: float) -> None:
-        n = msg.samples_per_channel
-        if n < 1 or len(msg.activation_dorsiflexor) != n or len(msg.activation_plantarflexor) != n:
+        try:
+            activation = activation_arrays(msg)[2]
+        except ActivationPacketError:
             self.health.count('malformed_activation')
             return
-        sample = self.model.evaluate(msg.activation_dorsiflexor[-1],
-                                     msg.activation_plantarflexor[-1], angle, velocity)
-        torque = float(sample.torque) * self.settings['torque_scale']
+        sample = self.model.evaluate(activation[0, -1], activation[1, -1], angle, velocity)
+        torque = float(sample.torque) * self.settings[PARAMETER_TORQUE_SCALE]
         if not np.isfinite(torque):
             self.health.count('nonfinite_torque_withheld')
             self.health.set(DiagnosticStatus.ERROR, 'model torque is not finite: withheld')

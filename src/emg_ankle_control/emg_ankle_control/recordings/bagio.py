@@ -19,7 +19,7 @@ import struct
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, NamedTuple
 
 import numpy as np
 import yaml
@@ -30,19 +30,21 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
 from emg_ankle_control.recordings.mcap_storage import DurableWriter
-from emg_ankle_control.resources import MESSAGES_PACKAGE, messages_dir
+from emg_ankle_control.resources import MESSAGES_PACKAGE, ROOT_ENV, messages_dir
 from emg_ankle_control.topics import (
     EMG_CHANNELS, EMG_TYPE, JOINT_STATE_TYPE, NS_PER_S, STREAM_QOS, TOPIC_INTACT_GRF,
-    TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, TOPIC_TYPES, WRENCH_TYPE, AnkleSeriesError,
+    TOPIC_INTACT_JOINT_STATES, TOPIC_QOS, TOPIC_RAW_EMG, TOPIC_TYPES, WRENCH_TYPE, AnkleSeriesError,
     EmgPacketError, MissingChannelError, ankle_joint_state, ankle_series, channel_rows, emg_samples,
     ns_to_stamp, stamp_to_ns)
 from emg_ankle_control.topics import emg_message as _emg_message
 from emg_ankle_control.recordings.trial import Trial
+from vsem_driver.interface import StreamQos, ns_age_s
 
-# custom_data keys of metadata.yaml (all values are strings)
-KEY_TASK = 'emg_ankle.task'
-KEY_SYNTHETIC = 'emg_ankle.synthetic'
-KEY_PROVENANCE = 'emg_ankle.provenance'
+# custom_data keys of metadata.yaml (all values are strings), all under METADATA_PREFIX
+METADATA_PREFIX = 'emg_ankle.'
+KEY_TASK = f'{METADATA_PREFIX}task'
+KEY_SYNTHETIC = f'{METADATA_PREFIX}synthetic'
+KEY_PROVENANCE = f'{METADATA_PREFIX}provenance'
 
 HEADER_TYPE = 'std_msgs/msg/Header'
 ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
@@ -50,15 +52,41 @@ ROSBAG2_VERSION = 9  # metadata.yaml version of ROS 2 Jazzy's rosbag2
 # byte-for-byte reproducible.
 DEFAULT_START_NS = 1_700_000_000 * NS_PER_S
 
-# What make_bags offers for every topic: the graph's stream QoS (topics.STREAM_QOS).
-_INFINITE = QosTime(0x7FFFFFFF, 0xFFFFFFFF)
-OFFERED_QOS = Qos(QosHistory.KEEP_LAST, STREAM_QOS.depth, QosReliability.RELIABLE,
-                  QosDurability.VOLATILE, _INFINITE, _INFINITE, QosLiveliness.AUTOMATIC,
-                  _INFINITE, False)
+# rmw's infinite QoS duration (sec, nanosec): no deadline, lifespan or liveliness lease.
+_INFINITE_SEC, _INFINITE_NANOSEC = 0x7FFFFFFF, 0xFFFFFFFF
 
 
 class BagError(ValueError):
     """A bag that is damaged or does not hold what was asked (one line naming bag and problem)."""
+
+
+# -- QoS in metadata.yaml ------------------------------------------------------------------------
+def topic_stream_qos(topic: str) -> StreamQos:
+    """The QoS the graph uses on ``topic`` (``topics.TOPIC_QOS``); ``STREAM_QOS`` for a topic
+    outside the graph."""
+    return TOPIC_QOS.get(topic, STREAM_QOS)
+
+
+def qos_time(nanoseconds: int | None) -> QosTime:
+    """A QoS duration as ``metadata.yaml`` holds it; None (or beyond rmw's range): infinite."""
+    if nanoseconds is None:
+        return QosTime(_INFINITE_SEC, _INFINITE_NANOSEC)
+    sec, nanosec = divmod(nanoseconds, NS_PER_S)
+    return QosTime(min(sec, _INFINITE_SEC), nanosec if sec < _INFINITE_SEC else _INFINITE_NANOSEC)
+
+
+def rosbags_qos(depth: int, *, history: QosHistory = QosHistory.KEEP_LAST,
+                reliability: QosReliability = QosReliability.RELIABLE,
+                durability: QosDurability = QosDurability.VOLATILE,
+                deadline_ns: int | None = None, lifespan_ns: int | None = None,
+                liveliness: QosLiveliness = QosLiveliness.AUTOMATIC,
+                liveliness_lease_ns: int | None = None,
+                avoid_ros_namespace_conventions: bool = False) -> Qos:
+    """The rosbags ``Qos`` of an offered QoS profile, as written to ``metadata.yaml``; the
+    defaults are those of a ``StreamQos`` (reliable, keep-last, volatile, no time limits)."""
+    return Qos(history, depth, reliability, durability, qos_time(deadline_ns),
+               qos_time(lifespan_ns), liveliness, qos_time(liveliness_lease_ns),
+               avoid_ros_namespace_conventions)
 
 
 # -- types ---------------------------------------------------------------------------------------
@@ -70,7 +98,7 @@ def typestore() -> Typestore:
     files = sorted(directory.glob('*.msg'))
     if not files:
         raise BagError(f'no {MESSAGES_PACKAGE} .msg files in {directory}: build the workspace '
-                       'or set EMG_ANKLE_ROOT')
+                       f'or set {ROOT_ENV}')
     types = {}
     for path in files:
         types.update(get_types_from_msg(path.read_text(), f'{MESSAGES_PACKAGE}/msg/{path.stem}'))
@@ -90,16 +118,25 @@ def restamp_cdr(data: bytes, stamp_ns: int) -> bytes:
     In CDR the first field follows the 4-byte encapsulation header, so ``header.stamp`` (int32
     sec, uint32 nanosec) is bytes 4-12, little- or big-endian as the encapsulation says.
     """
-    endian = '<' if data[1] == 1 else '>'
-    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
-    return data[:4] + struct.pack(f'{endian}iI', sec, nanosec) + data[12:]
+    stamp = ns_to_stamp(stamp_ns, _CdrStamp)
+    return data[:4] + struct.pack(_cdr_stamp_format(data), *stamp) + data[12:]
 
 
 def cdr_stamp(data: bytes) -> int:
     """``header.stamp`` (ns) of the CDR bytes of a message with a leading ``std_msgs/Header``."""
-    endian = '<' if data[1] == 1 else '>'
-    sec, nanosec = struct.unpack(f'{endian}iI', data[4:12])
-    return sec * NS_PER_S + nanosec
+    return stamp_to_ns(_CdrStamp(*struct.unpack(_cdr_stamp_format(data), data[4:12])))
+
+
+class _CdrStamp(NamedTuple):
+    """``builtin_interfaces/Time`` as its CDR fields (int32 sec, uint32 nanosec)."""
+    sec: int
+    nanosec: int
+
+
+def _cdr_stamp_format(data: bytes) -> str:
+    """``struct`` format of a CDR ``header.stamp``, little- or big-endian as the encapsulation
+    header (``data[1]``) says."""
+    return '<iI' if data[1] == 1 else '>iI'
 
 
 def header(stamp: int, frame_id: str = ''):
@@ -145,7 +182,8 @@ class BagWriter:
     """A rosbag2 (MCAP, zstd chunks with CRCs, metadata version 9) bag being written; a context
     manager.
 
-    ``custom_data`` goes to ``metadata.yaml``; ``offered_qos`` is recorded for every topic.
+    ``custom_data`` goes to ``metadata.yaml``; each topic's offered QoS is recorded (see
+    :meth:`add_topic`).
     Refuses an existing ``path``. If the ``with`` block fails, the half-written bag is removed
     (``discard_on_error``, for generated bags) or finished as far as it got (for recordings).
     Messages should come in time order (as a recorder receives them); ``write`` serialises a
@@ -156,7 +194,7 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, custom_data: dict[str, str] | None = None,
-                 offered_qos: Qos | None = OFFERED_QOS, discard_on_error: bool = True):
+                 discard_on_error: bool = True):
         self.path = Path(path)
         self.discard_on_error = discard_on_error
         if self.path.exists():
@@ -165,7 +203,6 @@ class BagWriter:
         self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, str(value))
-        self._qos = [offered_qos] if offered_qos is not None else []
         self._connections = {}
         self.counts: dict[str, int] = {}
 
@@ -215,14 +252,16 @@ class BagWriter:
         return BagWriteError(f'{self.path}: writing failed ({_describe(error)})')
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: Qos | None = None) -> None:
-        """Declare ``topic`` of ``msgtype`` (a type of ``typestore()``)."""
+        """Declare ``topic`` of ``msgtype`` (a type of ``typestore()``), offered with
+        ``offered_qos`` (default: the graph's QoS of the topic, :func:`topic_stream_qos`)."""
         if topic in self._connections:
             return
         if msgtype not in typestore().fielddefs:
             raise BagError(f'{self.path}: type {msgtype} of {topic} is unknown to the typestore')
-        qos = [offered_qos] if offered_qos is not None else self._qos
+        if offered_qos is None:
+            offered_qos = rosbags_qos(topic_stream_qos(topic).depth)
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=typestore(), offered_qos_profiles=qos)
+            topic, msgtype, typestore=typestore(), offered_qos_profiles=[offered_qos])
         self.counts[topic] = 0
 
     def write_raw(self, topic: str, timestamp: int, data: bytes | memoryview) -> None:
@@ -263,7 +302,7 @@ def write_trial_bag(path: str | Path, trial: Trial, *, ankle_velocity: np.ndarra
     velocity = (np.gradient(trial.ankle_angle, trial.time) if ankle_velocity is None
                 else np.asarray(ankle_velocity))
     stamps = start_ns + np.round((trial.time - trial.time[0]) * NS_PER_S).astype(np.int64)
-    emg = np.vstack([trial.emg_ta, trial.emg_gas])
+    emg = trial.emg
     channels = EMG_CHANNELS
 
     def emg_stream():
@@ -513,14 +552,14 @@ def read_trial(path: str | Path, task: str | None = None) -> Trial:
     except AnkleSeriesError as error:
         raise BagError(f'{path}: {TOPIC_INTACT_JOINT_STATES} {error}') from None
     _increasing(path, TOPIC_INTACT_JOINT_STATES, joint_stamps)
-    joint_time = (joint_stamps - start) / NS_PER_S
+    joint_time = ns_age_s(start, joint_stamps)
 
     spans = [(emg_time[0], emg_time[-1]), (joint_time[0], joint_time[-1])]
     grf = by_topic[TOPIC_INTACT_GRF] if with_grf else []
     if grf:
         grf_stamps = np.array([stamp_to_ns(m.header.stamp) for m in grf], dtype=np.int64)
         _increasing(path, TOPIC_INTACT_GRF, grf_stamps)
-        grf_time = (grf_stamps - start) / NS_PER_S
+        grf_time = ns_age_s(start, grf_stamps)
         grf_force = np.array([m.wrench.force.z for m in grf], dtype=float)
         spans.append((grf_time[0], grf_time[-1]))
     begin, end = max(s[0] for s in spans), min(s[1] for s in spans)

@@ -1,7 +1,7 @@
 """Parse a C3D file with ezc3d in a child process, so that a damaged file cannot take the tool down.
 
-ezc3d is C++: on some damaged files it crashes the process (a segmentation fault was seen on 2
-of 60 randomly damaged files) or asks for memory a corrupt header promises. The child parses with
+ezc3d is C++: some damaged files crash the process (a segmentation fault) or make it ask for
+the memory a corrupt header promises. The child parses with
 its data memory limited (``MEMORY_BASE`` plus ``MEMORY_PER_BYTE`` per byte of the file) and sends
 back plain values; :func:`parse` turns a crash, the limit or ``PARSE_TIMEOUT_S`` into a one-line
 reason. This module imports only numpy and ezc3d, so the child starts quickly.

@@ -60,5 +60,10 @@ class Trial:
         """Samples per second (Hz), from the uniform time base."""
         return float((len(self.time) - 1) / (self.time[-1] - self.time[0]))
 
+    @property
+    def emg(self) -> np.ndarray:
+        """The two EMG rows as one (2, n) array: [dorsiflexor (TA), plantarflexor (GAS)]."""
+        return np.vstack([self.emg_ta, self.emg_gas])
+
     def __len__(self) -> int:
         return len(self.time)

@@ -76,15 +76,28 @@ def default_columns(side: str = 'r') -> dict[str, tuple[str, ...]]:
     ``TA_r`` and Vicon Plug-in Gait's C3D outputs (``RAnkleAngles``, ``RAnkleMoment``), for the
     side ``'r'`` or ``'l'``. A field for which two of them are found must be named.
     """
+    opensim, big = opensim_columns(side), side.upper()
+    return {
+        'emg_ta': ('emg_ta', opensim['emg_ta'], f'TA_{side}'),
+        'emg_gas': ('emg_gas', opensim['emg_gas']),
+        'ankle_angle': ('ankle_angle', opensim['ankle_angle'], f'{big}AnkleAngles'),
+        'ankle_torque': ('ankle_torque', opensim['ankle_torque'], f'{big}AnkleMoment'),
+        'grf_vertical': ('grf_vertical', opensim['grf_vertical']),
+    }
+
+
+def opensim_columns(side: str = 'r') -> dict[str, str]:
+    """Trial field -> its column name in the OpenSim files of the CEINMS-RT walking data, for the
+    side ``'r'`` or ``'l'`` (the right foot's force is ``ground_force_vy``, the left's
+    ``l_ground_force_vy``)."""
     if side not in SIDES:
         raise TrialError(f'side = {side!r} is not one of {", ".join(SIDES)}')
-    big = side.upper()
     return {
-        'emg_ta': ('emg_ta', f'tib_ant_{side}', f'TA_{side}'),
-        'emg_gas': ('emg_gas', f'med_gas_{side}'),
-        'ankle_angle': ('ankle_angle', f'ankle_angle_{side}', f'{big}AnkleAngles'),
-        'ankle_torque': ('ankle_torque', f'ankle_angle_{side}_moment', f'{big}AnkleMoment'),
-        'grf_vertical': ('grf_vertical', 'ground_force_vy' if side == 'r' else 'l_ground_force_vy'),
+        'emg_ta': f'tib_ant_{side}',
+        'emg_gas': f'med_gas_{side}',
+        'ankle_angle': f'ankle_angle_{side}',
+        'ankle_torque': f'ankle_angle_{side}_moment',
+        'grf_vertical': 'ground_force_vy' if side == 'r' else 'l_ground_force_vy',
     }
 
 
@@ -592,7 +605,7 @@ def read_emg(path: str | Path, *, envelope: bool | None = None,
     if _is_bag(path):
         trial = load_trial(path, envelope=envelope)
         return EmgRecording(name=trial.name, source=f'{path} (/emg/raw, {trial.sample_rate:g} Hz)',
-                            time=trial.time, electrodes=np.vstack([trial.emg_ta, trial.emg_gas]),
+                            time=trial.time, electrodes=trial.emg,
                             mixing=np.eye(2), is_envelope=trial.is_envelope,
                             channels=trial.channels or EMG_FIELDS)
     if path.suffix.lower() not in TRIAL_SUFFIXES and not path.is_dir():
@@ -612,5 +625,5 @@ def _is_bag(path: Path) -> bool:
     return path.suffix.lower() == '.mcap' or (path.is_dir() and (path / 'metadata.yaml').exists())
 
 
-__all__ = ['EmgRecording', 'TrialError', 'default_columns', 'load_trial', 'parse_channel',
-           'parse_columns', 'read_emg', 'read_opensim']
+__all__ = ['EmgRecording', 'TrialError', 'default_columns', 'load_trial', 'opensim_columns',
+           'parse_channel', 'parse_columns', 'read_emg', 'read_opensim']

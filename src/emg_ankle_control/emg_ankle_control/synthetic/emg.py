@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from emg_ankle_control.topics import DORSIFLEXOR_CHANNEL, PLANTARFLEXOR_CHANNEL
+
 from .tasks import Kinetics
 
 # Isometric maximal voluntary torques of healthy adults, N m per leg (order of magnitude of e.g.
@@ -42,8 +44,8 @@ class EmgChannelSpec:
 
 
 CHANNELS = (
-    EmgChannelSpec('tibialis_anterior', mvc_amplitude=0.35e-3, low_corner=90.0, high_corner=150.0),
-    EmgChannelSpec('gastrocnemius_medialis', mvc_amplitude=0.25e-3, low_corner=75.0,
+    EmgChannelSpec(DORSIFLEXOR_CHANNEL, mvc_amplitude=0.35e-3, low_corner=90.0, high_corner=150.0),
+    EmgChannelSpec(PLANTARFLEXOR_CHANNEL, mvc_amplitude=0.25e-3, low_corner=75.0,
                    high_corner=140.0),
 )
 EMG_BAND = (20.0, 450.0)  # Hz (De Luca 1997, J Appl Biomech 13:135-163)

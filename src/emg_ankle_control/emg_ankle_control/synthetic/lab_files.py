@@ -1,7 +1,7 @@
 """The virtual subject's trials as a gait lab exports them: files on different clocks.
 
-``write_lab_trial`` writes one synthetic trial in the shape of issue 15 ("bring your own lab
-data") into a folder: raw EMG (V, signed) at the generator's rate (2 kHz by default) in
+``write_lab_trial`` writes one synthetic trial as a gait lab exports it (docs/fitting.md, "Your
+own data") into a folder: raw EMG (V, signed) at the generator's rate (2 kHz by default) in
 ``emg.sto`` or ``emg.csv`` with a ``Time`` column and the lab headers ``TA_{s}`` / ``MG_{s}``;
 the ankle angle (``ik.mot``, degrees, ``inDegrees=yes``) and the inverse-dynamics moment
 (``id.sto``) at 100 Hz and the vertical ground reaction force (``grf.mot``) at 1 kHz, each over a
@@ -16,6 +16,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from emg_ankle_control.model.conventions import degrees_from_radians
+from emg_ankle_control.recordings.trial_io import opensim_columns
 
 from .subject import SyntheticTrial, generate_mvc_recording, generate_trial
 
@@ -62,20 +65,20 @@ def write_lab_trial(folder: str | Path, generated: SyntheticTrial, *, side: str 
     folder.mkdir(parents=True, exist_ok=True)
     paths = {'emg': folder / f'emg.{emg_format}', 'ik.mot': folder / 'ik.mot',
              'id.sto': folder / 'id.sto', 'grf.mot': folder / 'grf.mot'}
+    columns = opensim_columns(side)
     _write_emg(paths['emg'], generated.time, generated.emg, side)
-    time, angle = _resample(generated, np.degrees(generated.ankle_angle), KINEMATICS_RATE,
-                            WINDOWS['ik.mot'])
-    _opensim(paths['ik.mot'], 'Coordinates', ['time', f'ankle_angle_{side}'], [time, angle],
+    time, angle = _resample(generated, degrees_from_radians(generated.ankle_angle),
+                            KINEMATICS_RATE, WINDOWS['ik.mot'])
+    _opensim(paths['ik.mot'], 'Coordinates', ['time', columns['ankle_angle']], [time, angle],
              in_degrees=True)
     time, torque = _resample(generated, generated.ankle_torque, KINEMATICS_RATE,
                              WINDOWS['id.sto'])
     _opensim(paths['id.sto'], 'Inverse Dynamics Generalized Forces',
-             ['time', f'ankle_angle_{side}_moment'], [time, torque], in_degrees=False)
+             ['time', columns['ankle_torque']], [time, torque], in_degrees=False)
     if generated.grf_vertical is not None:
         time, force = _resample(generated, generated.grf_vertical, GRF_RATE, WINDOWS['grf.mot'])
         _opensim(paths['grf.mot'], 'ground reaction forces',
-                 ['time', 'ground_force_vy' if side == 'r' else 'l_ground_force_vy'],
-                 [time, force], in_degrees=False)
+                 ['time', columns['grf_vertical']], [time, force], in_degrees=False)
     else:
         del paths['grf.mot']
     return paths

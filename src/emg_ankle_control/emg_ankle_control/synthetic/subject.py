@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from emg_ankle_control.recordings.bagio import (KEY_PROVENANCE, KEY_SYNTHETIC, KEY_TASK,
+                                                METADATA_PREFIX)
 from emg_ankle_control.recordings.trial import Trial
 
 from . import emg, tasks
@@ -87,17 +89,16 @@ def _check_range(name: str, value: float, low: float, high: float, unit: str = '
 def _metadata(task: str, seed: int, sample_rate: float,
               contamination: emg.Contamination, **extra: object) -> dict[str, str]:
     data = {
-        'emg_ankle.task': task,
-        'emg_ankle.synthetic': 'true',
-        'emg_ankle.provenance': f'virtual subject {GENERATOR} (docs/synthetic_subject.md), '
-                                f'seed {seed}',
-        'emg_ankle.seed': str(seed),
-        'emg_ankle.sample_rate': f'{sample_rate:g}',
-        'emg_ankle.mains_frequency': f'{contamination.mains_frequency:g}',
+        KEY_TASK: task,
+        KEY_SYNTHETIC: 'true',
+        KEY_PROVENANCE: f'virtual subject {GENERATOR} (docs/synthetic_subject.md), seed {seed}',
+        f'{METADATA_PREFIX}seed': str(seed),
+        f'{METADATA_PREFIX}sample_rate': f'{sample_rate:g}',
+        f'{METADATA_PREFIX}mains_frequency': f'{contamination.mains_frequency:g}',
     }
     for channel in emg.CHANNELS:
-        data[f'emg_ankle.mvc_amplitude.{channel.name}'] = repr(channel.mvc_amplitude)
-    data.update({f'emg_ankle.{key}': str(value) for key, value in extra.items()})
+        data[f'{METADATA_PREFIX}mvc_amplitude.{channel.name}'] = repr(channel.mvc_amplitude)
+    data.update({f'{METADATA_PREFIX}{key}': str(value) for key, value in extra.items()})
     return data
 
 

@@ -16,7 +16,6 @@ import numpy as np
 from emg_ankle_control.model.conventions import radians_from_degrees
 
 BODY_MASS = 75.0          # kg, the paper's participant (II.F)
-BODY_HEIGHT = 1.75        # m
 GRAVITY = 9.81            # m/s^2
 BODY_WEIGHT = BODY_MASS * GRAVITY
 

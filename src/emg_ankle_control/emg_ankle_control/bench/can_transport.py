@@ -1,4 +1,6 @@
-"""Benchmark of the loopback CAN transport (not a test): latency and ordering at 1 kHz.
+"""Benchmark of the loopback CAN transport: latency and ordering at 1 kHz.
+
+    python -m emg_ankle_control.bench.can_transport [--seconds 10] [--rate 1000]
 
 Starts ``can_loopback_server`` on a free 127.0.0.1 port and three clients in separate processes:
 two peers that each send one frame per millisecond for ``--seconds`` and receive the other's
@@ -6,13 +8,12 @@ frames, and a recorder that only receives (the test's third-party view). Each fr
 16-bit sequence number and the sender's CLOCK_MONOTONIC in microseconds, so the receiver measures
 the one-way latency on the same clock. Prints p50 / p99 / max latency, frames lost and frames out
 of order for every receiving client.
-
-    source scripts/env.sh && python test/bench/bench_transport.py --seconds 10
 """
 from __future__ import annotations
 
 import argparse
 import multiprocessing
+import re
 import struct
 import subprocess
 import sys
@@ -21,12 +22,33 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from .. import resources
 
-from rosgraph import INSTALL  # noqa: E402
-
-SERVER = INSTALL / 'vsem_driver' / 'lib' / 'vsem_driver' / 'can_loopback_server'
+#: The driver package's executables (``ros2 run vsem_driver ...``) the benchmarks start.
+DRIVER_PACKAGE = 'vsem_driver'
+BUS_SERVER = 'can_loopback_server'
+#: What the bus server prints once it listens.
+LISTENING = re.compile(r'listening on (ws://127\.0\.0\.1:\d+/)')
 PAYLOAD = struct.Struct('<HQ')  # sequence, monotonic microseconds (6 significant bytes)
+
+
+def driver_executable(name: str) -> Path:
+    """The installed executable ``name`` of the driver package (what ``ros2 run`` runs)."""
+    return resources.executable(name, DRIVER_PACKAGE)
+
+
+def start_bus_server(lifetime: float, **popen) -> tuple[subprocess.Popen, str]:
+    """Start the loopback CAN bus server on a free 127.0.0.1 port for at most ``lifetime`` s;
+    returns the process and the bus URL, once it listens."""
+    server = subprocess.Popen([str(driver_executable(BUS_SERVER)), '--port', '0', '--lifetime',
+                               f'{lifetime:g}'], stdout=subprocess.PIPE, text=True, **popen)
+    line = server.stdout.readline()
+    match = LISTENING.search(line)
+    if match is None:
+        server.terminate()
+        server.wait(5)
+        raise RuntimeError(f'{BUS_SERVER} did not start listening: {line!r}')
+    return server, match.group(1)
 
 
 def _now_us() -> int:
@@ -73,15 +95,14 @@ def _summary(name: str, frames: list, sent: int) -> str:
             f' max {latency_ms.max():.3f} ms')
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m emg_ankle_control.bench.can_transport',
+                                     description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=10.0)
     parser.add_argument('--rate', type=float, default=1000.0)
-    args = parser.parse_args()
-    server = subprocess.Popen([str(SERVER), '--port', '0', '--lifetime', str(args.seconds + 20)],
-                              stdout=subprocess.PIPE, text=True)
+    args = parser.parse_args(argv)
+    server, url = start_bus_server(args.seconds + 20)
     try:
-        url = server.stdout.readline().split()[-1]
         queue = multiprocessing.Queue()
         processes = [multiprocessing.Process(target=_client,
                                              args=(url, ident, args.seconds, args.rate, queue))
