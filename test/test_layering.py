@@ -56,7 +56,8 @@ ROS_SUFFIXES = ('_msgs', '_srvs', '_interfaces', '_actions')
 ROS_FREE = ('emg_ankle_control.model', 'emg_ankle_control.fitting',
             'emg_ankle_control.evaluation', 'emg_ankle_control.recordings',
             'emg_ankle_control.synthetic', 'emg_ankle_control.topics',
-            'vsem_driver.interface', 'vsem_driver.command_auth', 'vsem_driver.protocol',
+            'vsem_driver.interface', 'vsem_driver.stamps', 'vsem_driver.command_auth',
+            'vsem_driver.protocol',
             'emg_ankle_control.bench.figures', 'emg_ankle_control.bench.model',
             'emg_ankle_control.bench.fit',
             'emg_ankle_control.cli.common', 'emg_ankle_control.cli.calibrate',
@@ -74,7 +75,8 @@ ROS_CLIS = {
 #: The modules shared by both sides whose functions may import ROS on demand, for the ROS side
 #: (their module body imports none: the child check): module -> what for.
 ON_DEMAND = {
-    'vsem_driver.interface': 'the rclpy QoS profile of a stream, the message class of a stamp',
+    'vsem_driver.interface': 'the rclpy QoS profile of a stream',
+    'vsem_driver.stamps': 'the message class of a stamp',
     'emg_ankle_control.topics': 'the rclpy QoS profile of a monitor',
     'emg_ankle_control.resources': 'the installed share directory through the ament index; '
                                    'without ROS, $EMG_ANKLE_ROOT (else a ResourceError says so)',

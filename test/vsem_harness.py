@@ -3,16 +3,12 @@
 :class:`Vsem` starts ``can_loopback_server`` (127.0.0.1, a free port), ``vsem_sim_node`` and
 ``vsem_driver_node`` (autostart) as separate processes through the ``ros_graph`` fixture, and
 connects this test process to the same bus as a third client that records every frame with the
-time it went on the bus: the stamp the server's python-can virtual channel gives it (wall clock),
-converted to ``time.monotonic()``, the clock of the test's own events too. A busy test process
-receives frames in bursts; the server's stamp does not depend on that.
+time it went on the bus (``emg_ankle_control.bench.probe.FrameRecorder``, shared with the driver
+benchmark), on ``time.monotonic()``, the clock of the test's own events too.
 """
 from __future__ import annotations
 
-import bisect
-import math
 import re
-import threading
 import time
 from pathlib import Path
 
@@ -20,17 +16,19 @@ import can
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
+from emg_ankle_control.bench.probe import CommandStream, FrameRecorder
 from vsem_driver import protocol as proto
-from vsem_driver.command_auth import sign_command
-from vsem_driver.transport import BusReader, open_bus
+from vsem_driver.interface import (CONTROLLER_NODE, DRIVER_NODE, SERVICE_SET_ENABLED, SIM_NODE,
+                                   STREAM_QOS, TOPIC_EXTERNAL_TORQUE, TOPIC_INTACT_JOINT_STATES,
+                                   TOPIC_PROSTHESIS_STATE, TOPIC_SIM_INJECT_FAULT,
+                                   TOPIC_TORQUE_COMMAND, driver_name)
+from vsem_driver.transport import open_bus
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
-QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-PROTOCOL = proto.Protocol()
+QOS = STREAM_QOS.profile()
 PROBE_NODE = 'vsem_test_probe'
 # s the graph is left to finish discovery after it is connected (Vsem.wait_ready)
 DISCOVERY_SETTLE_S = 1.0
@@ -38,107 +36,6 @@ DISCOVERY_SETTLE_S = 1.0
 # the intact angle (weight-bearing task), firmly: the intact sit-to-stand angle reaches 0.27 rad,
 # the driver's range of motion ends at 0.35 rad
 COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
-
-
-class _TimeSeries:
-    """(t, item) in arrival order, with the running maximum of t: the items since a time are
-    found by bisection even where the arrival order and the bus times differ a little (frames
-    that two clients sent at once)."""
-
-    def __init__(self, items=()):
-        self.items: list[tuple[float, object]] = []
-        self._running_max: list[float] = []
-        for t, item in items:
-            self.append(t, item)
-
-    def __len__(self) -> int:
-        return len(self.items)
-
-    def append(self, t: float, item) -> None:
-        self.items.append((t, item))
-        self._running_max.append(max(t, self._running_max[-1]) if self._running_max else t)
-
-    def since(self, since: float) -> list[tuple[float, object]]:
-        """The items with t >= ``since``: none before the first running maximum >= since."""
-        first = bisect.bisect_left(self._running_max, since)
-        return [item for item in self.items[first:] if item[0] >= since]
-
-    def kept(self, before: float) -> '_TimeSeries':
-        """A copy without the items older than ``before``."""
-        return _TimeSeries(self.since(before))
-
-
-class FrameRecorder:
-    """A third client on the bus that keeps every frame: ``frames`` = [(t, can.Message)].
-
-    A frame is decoded once, on the first query after it arrived, and kept with the others of
-    its type: a query costs the frames since its ``since``, not every frame of the run (tests
-    poll these several hundred times a second while the bus carries ~2.5 kHz of frames; decoding
-    all of them on every poll took a core and starved the graph's start-up).
-    """
-
-    def __init__(self, url: str):
-        self.bus = open_bus('remote', url)
-        self._wall_to_monotonic = time.monotonic() - time.time()
-        self.frames = []
-        self.error_frame_times: list[float] = []   # bus times of the CAN error frames, all kept
-        self.errors = []
-        self._lock = threading.Lock()
-        self._decoded = _TimeSeries()                  # (t, frame or ProtocolError), all types
-        self._by_type: dict[type, _TimeSeries] = {}
-        self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
-
-    def _on_frame(self, message) -> None:
-        t = message.timestamp + self._wall_to_monotonic if message.timestamp else time.monotonic()
-        with self._lock:
-            self.frames.append((t, message))
-            if message.is_error_frame:
-                self.error_frame_times.append(t)
-
-    def _decode_new(self) -> None:
-        """Decode the frames that arrived since the last query (under the lock)."""
-        for t, message in self.frames[len(self._decoded):]:
-            try:
-                frame = proto.decode(PROTOCOL, message)
-            except proto.ProtocolError as error:
-                frame = error
-            self._decoded.append(t, frame)
-            self._by_type.setdefault(type(frame), _TimeSeries()).append(t, frame)
-
-    def decoded(self, since: float = 0.0) -> list[tuple[float, object]]:
-        """(t, frame) of the frames since ``since``; malformed ones as the ProtocolError."""
-        with self._lock:
-            self._decode_new()
-            return self._decoded.since(since)
-
-    def latest(self) -> float:
-        """Bus time of the newest frame received (-inf: none yet). The reader thread can lag
-        the bus on a loaded machine: wait for this to pass a time before judging frames up to
-        it."""
-        with self._lock:
-            return self.frames[-1][0] if self.frames else -math.inf
-
-    def discard(self, before: float) -> None:
-        """Forget the frames older than ``before`` (a long run keeps its memory bounded)."""
-        with self._lock:
-            self._decode_new()
-            self.frames = [item for item in self.frames if item[0] >= before]
-            self._decoded = self._decoded.kept(before)
-            self._by_type = {kind: series.kept(before) for kind, series in self._by_type.items()}
-
-    def of(self, frame_type, since: float = 0.0) -> list[tuple[float, object]]:
-        """(t, frame) of the frames of ``frame_type`` (a type or a tuple, as ``isinstance``)
-        since ``since``, in arrival order."""
-        with self._lock:
-            self._decode_new()
-            kinds = [kind for kind in self._by_type if issubclass(kind, frame_type)]
-            if len(kinds) == 1:
-                return self._by_type[kinds[0]].since(since)
-            return [(t, f) for t, f in self._decoded.since(since) if isinstance(f, frame_type)]
-
-    def close(self) -> None:
-        self._reader.stop()
-        self.bus.shutdown()
 
 
 class Vsem:
@@ -155,29 +52,25 @@ class Vsem:
             time.sleep(0.02)
         assert match, graph.log('server')
         self.url = match.group(1)
-        graph.start('vsem_driver', 'vsem_sim_node', '--ros-args', '--params-file',
+        graph.start('vsem_driver', SIM_NODE, '--ros-args', '--params-file',
                     str(CONFIG / 'vsem_sim.yaml'), '-p', f'can_channel:={self.url}', *sim_args)
         # the test probe publishes commands too: it is an allowed command publisher
-        graph.start('vsem_driver', 'vsem_driver_node', '--ros-args', '--params-file',
+        graph.start('vsem_driver', DRIVER_NODE, '--ros-args', '--params-file',
                     str(CONFIG / 'vsem_driver.yaml'), '-p', f'can_channel:={self.url}',
-                    '-p', f'allowed_command_publishers:=[msk_node,{PROBE_NODE}]',
+                    '-p', f'allowed_command_publishers:=[{CONTROLLER_NODE},{PROBE_NODE}]',
                     *driver_args)
         self.recorder = FrameRecorder(self.url)
         node = self.node = graph.node(PROBE_NODE)
         self.states: list[tuple[float, ProsthesisState]] = []
-        node.create_subscription(ProsthesisState, '/prosthesis/state',
+        node.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE,
                                  lambda msg: self.states.append((time.monotonic(), msg)), QOS)
-        self.command_pub = node.create_publisher(AnkleTorque, '/ankle/torque_command', QOS)
-        self.external_pub = node.create_publisher(Float64, '/prosthesis/external_torque', QOS)
-        self.intact_pub = node.create_publisher(JointState, '/intact/joint_states', QOS)
-        self.fault_pub = node.create_publisher(String, '/vsem_sim/inject_fault', 10)
-        self.set_enabled_client = node.create_client(SetEnabled, '/vsem_driver_node/set_enabled')
-        self.published: list[tuple[float, float]] = []
+        self.command_pub = node.create_publisher(AnkleTorque, TOPIC_TORQUE_COMMAND, QOS)
+        self.external_pub = node.create_publisher(Float64, TOPIC_EXTERNAL_TORQUE, QOS)
+        self.intact_pub = node.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES, QOS)
+        self.fault_pub = node.create_publisher(String, TOPIC_SIM_INJECT_FAULT, 10)
+        self.set_enabled_client = node.create_client(SetEnabled, driver_name(SERVICE_SET_ENABLED))
+        self.commands = CommandStream(node, self.command_pub, AnkleTorque)
         self.check: tuple[str, ...] | None = None   # processes that must stay alive (None: all)
-        self._stream = None
-        self._next_command = 0.0
-        self._sequence = 0
-        self.command_key: bytes | None = None   # set: commands are signed (command_auth)
         self._injector = None   # the bus client of send_error_frame, opened on first use
 
     # -- readiness -------------------------------------------------------------------------
@@ -225,46 +118,27 @@ class Vsem:
 
     # -- inputs ----------------------------------------------------------------------------
     def publish_command(self, torque: float) -> None:
-        msg = AnkleTorque()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.sequence = self._sequence
-        self._sequence += 1
-        msg.torque = torque
-        if self.command_key is not None:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            msg.header.frame_id = sign_command(self.command_key, msg.sequence, stamp, torque)
-        self.published.append((time.monotonic(), torque))
-        self.command_pub.publish(msg)
+        self.commands.publish(torque)
+
+    @property
+    def published(self) -> list[tuple[float, float]]:
+        """(monotonic time, torque) of every command published."""
+        return self.commands.published
 
     def stream(self, torque_of_time, rate: float = 200.0) -> float:
         """Publish ``torque_of_time(t - start)`` at ``rate`` Hz (while spinning) until
         :meth:`stop_stream`."""
-        start = time.monotonic()
-        self._stream = (torque_of_time, start, 1.0 / rate)
-        self._next_command = start
-        return start
+        return self.commands.start(torque_of_time, rate)
 
     def stop_stream(self) -> float:
-        self._stream = None
-        return time.monotonic()
-
-    def _pump(self) -> None:
-        """Publish the command that is due (the stream is driven by the spin loop)."""
-        if self._stream is None:
-            return
-        torque_of_time, start, period = self._stream
-        now = time.monotonic()
-        self._next_command = max(self._next_command, now - 5 * period)   # catch up 5 at most
-        while now >= self._next_command:
-            self.publish_command(torque_of_time(now - start))
-            self._next_command += period
+        return self.commands.stop()
 
     def spin(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
 
     def spin_until(self, condition, timeout: float) -> bool:
         def pumped():
-            self._pump()
+            self.commands.pump()
             return condition()
         return self.graph.spin_until(pumped, timeout, check=self.check)
 
@@ -272,7 +146,7 @@ class Vsem:
         """Kill the bus server (SIGKILL); the other processes must live on."""
         t = time.monotonic()
         self.graph.kill('server')
-        self.check = ('vsem_driver_node', 'vsem_sim_node')
+        self.check = (DRIVER_NODE, SIM_NODE)
         return t
 
     def publish_external(self, torque: float) -> None:
@@ -314,10 +188,10 @@ class Vsem:
         the recorder's reader lags the bus on a loaded machine.
         """
         marker = "fault injection: 'silence'"
-        before = self.graph.log('vsem_sim_node').count(marker)
+        before = self.graph.log(SIM_NODE).count(marker)
         t_inject = self.inject('silence')
         assert self.spin_until(
-            lambda: self.graph.log('vsem_sim_node').count(marker) > before, timeout), \
+            lambda: self.graph.log(SIM_NODE).count(marker) > before, timeout), \
             self.evidence(t_inject)
         t_seen = time.monotonic()
         assert self.spin_until(lambda: self.recorder.latest() >= t_seen + 0.3, timeout), \

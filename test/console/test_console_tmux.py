@@ -38,7 +38,7 @@ from std_msgs.msg import String
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import parameters
 from rosgraph import CONFIG, ROOT, RosGraph, next_domain_id
-from vsem_harness import FrameRecorder
+from emg_ankle_control.bench.probe import FrameRecorder
 from vsem_driver import protocol as proto
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(300)]

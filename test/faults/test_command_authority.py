@@ -198,7 +198,7 @@ def test_refused_command_is_never_sent(vsem_factory, key_file, attack):
                                      '-p', 'safety.command_timeout:=1.0',
                                      '-p', 'safety.ride_through_max_stall:=2.0'))
     key = command_auth.load_key(key_file)
-    vsem.command_key = key
+    vsem.commands.key = key
     _enabled_stream(vsem)
     vsem.stop_stream()
     # 50 ms without commands (far inside the watchdog): the rate limit (2000 N*m/s) then lets
@@ -238,7 +238,7 @@ def test_stale_signed_command_is_dropped_not_sent(vsem_factory, key_file):
     sequence): dropped and counted, never sent; the genuine stream goes on undisturbed."""
     vsem = vsem_factory(driver_args=('-p', f'command_key_file:={key_file}'))
     key = command_auth.load_key(key_file)
-    vsem.command_key = key
+    vsem.commands.key = key
     diagnostics = []
     vsem.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 100)
     start = _enabled_stream(vsem)

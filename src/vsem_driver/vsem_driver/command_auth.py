@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from .stamps import ns_age_s
+
 #: Bytes of a new key (256 bit, the HMAC-SHA256 block-size class recommended by RFC 2104).
 KEY_BYTES = 32
 #: Shortest key accepted from a file.
@@ -167,7 +169,6 @@ class CommandVerifier:
         if self._last_sequence is not None and sequence <= self._last_sequence:
             raise CommandAuthError(f'torque command #{sequence} replayed: sequence is not above '
                                    f'the last accepted #{self._last_sequence}')
-        from .interface import ns_age_s   # here: interface imports this module
         age = ns_age_s(stamp_ns, now_ns)
         if abs(age) > self.max_age:
             raise StaleCommandError(f'torque command #{sequence} stamp is {age:+.3f} s old: '

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import threading
 import time
+import traceback
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -161,6 +162,14 @@ class VsemDriverNode(LifecycleNode):
 
     # -- lifecycle ---------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            return self._configure(state)
+        except Exception:   # a defect, not a setting: rclpy would turn it into ERROR silently
+            self.get_logger().error('configure failed on an unexpected error (a defect of '
+                                    f'vsem_driver, please report it):\n{traceback.format_exc()}')
+            return TransitionCallbackReturn.ERROR
+
+    def _configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         params = values(self, PARAMETERS)
         try:
             limits = self._limits()

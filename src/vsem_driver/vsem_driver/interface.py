@@ -17,6 +17,8 @@ from typing import Callable, Iterable
 
 from .command_auth import (  # noqa: F401 (the one import point of command signing)
     CommandKeyError, load_key, sign_command)
+from .stamps import (  # noqa: F401 (the one import point of the stamp conversions)
+    NS_PER_S, ns_age_s, ns_to_stamp, stamp_age_s, stamp_to_ns)
 
 # -- names ---------------------------------------------------------------------------------------
 DRIVER_NODE = 'vsem_driver_node'
@@ -94,34 +96,6 @@ class StreamQos:
 STREAM_QOS = StreamQos(1000)
 # Events and status (/diagnostics, fault injection): the ROS default depth.
 EVENT_QOS = StreamQos(10)
-
-# -- time stamps ---------------------------------------------------------------------------------
-NS_PER_S = 1_000_000_000
-
-
-def stamp_to_ns(stamp) -> int:
-    """A ``builtin_interfaces/Time`` (``sec``, ``nanosec``) in integer nanoseconds."""
-    return stamp.sec * NS_PER_S + stamp.nanosec
-
-
-def ns_age_s(stamp_ns: int, now_ns: int) -> float:
-    """How long before ``now_ns`` the time ``stamp_ns`` was (integer ns, same clock), in s."""
-    return (now_ns - stamp_ns) / NS_PER_S
-
-
-def stamp_age_s(stamp, now_ns: int) -> float:
-    """How long before ``now_ns`` (integer ns, same clock) ``stamp`` was, in seconds."""
-    return ns_age_s(stamp_to_ns(stamp), now_ns)
-
-
-def ns_to_stamp(nanoseconds: int, time_type=None):
-    """A ``builtin_interfaces/Time`` of ``nanoseconds``; ``time_type`` is the message class
-    (default rclpy's ``builtin_interfaces.msg.Time``)."""
-    if time_type is None:
-        from builtin_interfaces.msg import Time as time_type
-    sec, nanosec = divmod(int(nanoseconds), NS_PER_S)
-    return time_type(sec=sec, nanosec=nanosec)
-
 
 # -- the ankle of a JointState -------------------------------------------------------------------
 @dataclass(frozen=True)

@@ -48,8 +48,8 @@ PARAMETERS = {
     'human_coupling_damping': (0.0, 'B_h of the human coupling, N*m*s/rad (run-time settable)'),
     'human_load_scale': (0.0, 's of the human coupling: 1 = the intact torque loads the '
                               'prosthesis (run-time settable)'),
-    'inject_fault': ('', 'fault injection: silence | corrupt | fault_bits:<n> | motor_off | clear '
-                         '(run-time settable)'),
+    'inject_fault': ('', 'fault injection: silence | corrupt | deaf | fault_bits:<n> | motor_off | '
+                         'clear (run-time settable)'),
     **dataclass_table(SimParameters, 'model'),
 }
 _RUNTIME = ('human_coupling_stiffness', 'human_coupling_damping', 'human_load_scale',

@@ -35,6 +35,7 @@ from ..topics import (DRIVER_NODE, MSK_NODE, SERVICE_SET_ENABLED, SIM_NODE, STRE
                       TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, driver_name)
 from .can_transport import driver_executable, start_bus_server
 from .live import DOMAIN_ENV, bench_domain, environment
+from .probe import PROTOCOL, CommandStream, FrameRecorder
 
 #: The name of this process's node; the driver accepts commands from it.
 PROBE_NODE = 'bench_driver_probe'
@@ -42,47 +43,11 @@ PROBE_NODE = 'bench_driver_probe'
 SERVER = 'server'
 #: The parameter file of each node (config/), the configured device as the tests run it.
 CONFIG_FILES = {SIM_NODE: 'vsem_sim.yaml', DRIVER_NODE: 'vsem_driver.yaml'}
-PROTOCOL = proto.Protocol()
 #: s the graph is left to finish its discovery once connected, and the longest wait for it.
 DISCOVERY_SETTLE_S = 1.0
 READY_TIMEOUT_S = 20.0
 SINUSOID_AMPLITUDE = 8.0   # N*m
 SINUSOID_FREQUENCY = 0.5   # Hz
-
-
-class FrameRecorder:
-    """A third client on the bus that keeps every frame with its bus time (the server's wall
-    clock stamp, on ``time.monotonic()``); decoded on demand."""
-
-    def __init__(self, url: str) -> None:
-        from vsem_driver.transport import BusReader, open_bus
-        self.bus = open_bus('remote', url)
-        self._wall_to_monotonic = time.monotonic() - time.time()
-        self.frames: list = []
-        self.errors: list = []
-        self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
-
-    def _on_frame(self, message) -> None:
-        t = message.timestamp + self._wall_to_monotonic if message.timestamp else time.monotonic()
-        self.frames.append((t, message))
-
-    def of(self, frame_type, since: float = 0.0) -> list:
-        """(t, frame) of the frames of ``frame_type`` since ``since``, in arrival order."""
-        found = []
-        for t, message in list(self.frames):
-            if t < since:
-                continue
-            try:
-                frame = proto.decode(PROTOCOL, message)
-            except proto.ProtocolError:
-                continue
-            if isinstance(frame, frame_type):
-                found.append((t, frame))
-        return found
-
-    def close(self) -> None:
-        self._reader.stop()
-        self.bus.shutdown()
 
 
 class DriverPath:
@@ -96,15 +61,12 @@ class DriverPath:
         from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
         from emg_ankle_msgs.srv import SetEnabled
         from vsem_driver.runtime import make_executor
-        self._AnkleTorque, self._SetEnabled = AnkleTorque, SetEnabled
+        self._SetEnabled = SetEnabled
         self.log_dir = log_dir
         self.processes: dict[str, subprocess.Popen] = {}
         self.recorder: FrameRecorder | None = None
         self.states: list = []
-        self.published: list[tuple[float, float]] = []
-        self._sequence = 0
-        self._stream = None
-        self._next_command = 0.0
+        self.commands: CommandStream | None = None
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(PROBE_NODE, context=self.context)
@@ -135,6 +97,7 @@ class DriverPath:
                                           lambda msg: self.states.append((time.monotonic(), msg)),
                                           qos)
             self.command_pub = self.node.create_publisher(AnkleTorque, TOPIC_TORQUE_COMMAND, qos)
+            self.commands = CommandStream(self.node, self.command_pub, AnkleTorque)
             self.set_enabled_client = self.node.create_client(
                 SetEnabled, driver_name(SERVICE_SET_ENABLED))
         except BaseException:
@@ -156,7 +119,8 @@ class DriverPath:
         ``timeout`` s; every process must stay alive meanwhile."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            self._pump()
+            if self.commands is not None:
+                self.commands.pump()
             if condition():
                 return True
             self.executor.spin_once(timeout_sec=0.01)
@@ -185,36 +149,10 @@ class DriverPath:
         if self.states[-1][1].driver_fault_bits:
             raise RuntimeError(f'the driver stays faulted: {self.states[-1][1].fault_text}')
 
-    def publish_command(self, torque: float) -> None:
-        msg = self._AnkleTorque(sequence=self._sequence, torque=torque)
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        self._sequence += 1
-        self.published.append((time.monotonic(), torque))
-        self.command_pub.publish(msg)
-
-    def stream(self, torque_of_time, rate: float) -> float:
-        """Publish ``torque_of_time(t - start)`` at ``rate`` Hz while spinning; returns start."""
-        start = time.monotonic()
-        self._stream = (torque_of_time, start, 1.0 / rate)
-        self._next_command = start
-        return start
-
-    def stop_stream(self) -> None:
-        self._stream = None
-
-    def _pump(self) -> None:
-        if self._stream is None:
-            return
-        torque_of_time, start, period = self._stream
-        now = time.monotonic()
-        self._next_command = max(self._next_command, now - 5 * period)   # catch up 5 at most
-        while now >= self._next_command:
-            self.publish_command(torque_of_time(now - start))
-            self._next_command += period
-
     def close(self) -> None:
         """Stop the probe, then the processes (SIGINT, SIGKILL after 10 s), users first."""
-        self.stop_stream()
+        if self.commands is not None:
+            self.commands.stop()
         if self.recorder is not None:
             self.recorder.close()
         self.node.destroy_node()
@@ -249,16 +187,16 @@ def main(argv: list[str] | None = None) -> int:
             processes = {name: psutil.Process(p.pid) for name, p in vsem.processes.items()}
             for process in processes.values():
                 process.cpu_percent()
-            start = vsem.stream(lambda t: SINUSOID_AMPLITUDE
+            start = vsem.commands.start(lambda t: SINUSOID_AMPLITUDE
                                 * math.sin(2 * math.pi * SINUSOID_FREQUENCY * t), rate=args.rate)
             vsem.spin(args.seconds)
-            vsem.stop_stream()
+            vsem.commands.stop()
             cpu = {name: process.cpu_percent() for name, process in processes.items()}
             vsem.spin(0.05)
             enable = min(t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable)
             frames = vsem.recorder.of(proto.TorqueCommand, enable)
             # pair each torque frame with the latest command of the same value before it
-            published = [(t, v) for t, v in vsem.published if t >= start]
+            published = [(t, v) for t, v in vsem.commands.published if t >= start]
             command_latency = []
             index = 0
             for t_frame, frame in frames:
@@ -275,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                              and (key := (round(s.ankle_angle, 6), round(s.ankle_velocity, 4)))
                              in state_frames]
             print(f'driver path, commands at {args.rate:g} Hz for {args.seconds:g} s')
-            after_enable = sum(1 for t, _ in vsem.published if t >= enable)
+            after_enable = sum(1 for t, _ in vsem.commands.published if t >= enable)
             print(f'commands published after the enable frame {after_enable}, '
                   f'torque frames {len(frames)}')
             print(_percentiles('command -> torque frame', command_latency))
