@@ -72,8 +72,11 @@ def test_fit_figures_are_all_computed_on_a_slice():
 
 @pytest.mark.timeout(300)
 def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
-    graph = live.run_graph(3.0, domain_id=next_domain_id(), log_dir=tmp_path)
-    bare = live.run_bare_chain(3.0, domain_id=next_domain_id())
+    # the default 10-sample packets: with 1-sample packets the graph needs both cores of the
+    # test machine and falls seconds behind its clock while the suite runs (docs/benchmarks.md)
+    graph = live.run_graph(3.0, samples_per_packet=10, domain_id=next_domain_id(),
+                           log_dir=tmp_path)
+    bare = live.run_bare_chain(3.0, samples_per_packet=10, domain_id=next_domain_id())
     for run in (graph, bare):
         summary = run.summary()
         assert run.commands > 0, summary

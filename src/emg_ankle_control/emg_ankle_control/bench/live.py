@@ -360,6 +360,12 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
         if delays.size:
             stages[name] = {'p50': float(np.percentile(delays, 50)),
                             'p99': float(np.percentile(delays, 99))}
+    if commands and not frames_in and not problems:
+        # an overloaded graph: its commands are so late that no frame of the window's came in
+        lag = stages['stamp_to_command_at_probe']['p50'] * 1e-3
+        problems.append(f'{commands} commands stamped in the window, none of their torque frames '
+                        f'came in: the graph ran {lag:.1f} s behind its acquisition clock '
+                        f'(stamp -> command, p50), it lacks CPU')
     return RunResult(label, (window[1] - window[0]) * 1e-9, latency,
                      _gaps(recording.raw, window), _gaps(recording.command, window), commands,
                      len(frames_in), usage, stages, problems)
@@ -505,6 +511,8 @@ def run(seconds: float = 60.0, scaling_seconds: float = 20.0, progress=print
         progress(f'  latency {summary["latency_ms"]}, lost {summary["lost_emg_packets"]} / '
                  f'{summary["lost_commands"]}, commands - frames '
                  f'{summary["commands_without_frame"]}, {time.monotonic() - started:.0f} s')
+        for problem in summary['problems']:
+            progress(f'  problem: {problem}')
     return figures_from_runs(runs), {key: run.summary() for key, run in runs.items()}
 
 
