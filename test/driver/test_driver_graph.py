@@ -18,7 +18,8 @@ import pytest
 import yaml
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
-from vsem_harness import CONFIG
+from sensor_msgs.msg import JointState
+from vsem_harness import CONFIG, QOS
 
 from vsem_driver import protocol as proto
 from vsem_driver import interface, safety
@@ -116,6 +117,23 @@ def test_closed_loop_torque_profile(vsem_factory):
     assert slope == pytest.approx(1.0 / JOINT_STIFFNESS, rel=0.3)   # quasi-static joint spring
     assert all(s.driver_fault_bits == 0 and not s.safe_state for _, s in states)
     assert_torque_frames_within_limits(vsem)
+
+
+def test_joint_states_repeat_the_state_of_each_device_frame(vsem):
+    """The relay builds both topics from one snapshot per state frame, each while subscribed."""
+    joints = []
+    vsem.node.create_subscription(JointState, interface.TOPIC_PROSTHESIS_JOINT_STATES,
+                                  joints.append, QOS)
+    assert vsem.spin_until(lambda: len(joints) >= 200, 10.0), vsem.logs()
+    vsem.spin(0.2)   # the states of the last joint states arrive
+    states = {interface.stamp_to_ns(s.header.stamp): s for _, s in vsem.states}
+    paired = [(states[interface.stamp_to_ns(j.header.stamp)], j) for j in joints
+              if interface.stamp_to_ns(j.header.stamp) in states]
+    assert len(paired) >= len(joints) - 5, (len(paired), len(joints))
+    for state, joint in paired:
+        assert list(joint.name) == [interface.ANKLE_JOINT]
+        assert (list(joint.position), list(joint.velocity), list(joint.effort)) == (
+            [state.ankle_angle], [state.ankle_velocity], [state.loadcell_torque])
 
 
 def test_watchdog_and_recovery_only_on_request(vsem):

@@ -7,10 +7,10 @@ import pytest
 from std_msgs.msg import Float64
 
 from rosgraph import PROBE_QOS
-from vsem_driver.interface import STREAM_QOS
-from vsem_driver.state_relay import StateRelay
+from vsem_driver.driver_node import DeviceSnapshot, relay_messages
+from vsem_driver.interface import ANKLE_JOINT, STREAM_QOS
+from vsem_driver.state_relay import StateRelay, publish_as_given
 
-pytestmark = pytest.mark.integration
 TOPIC = '/relay_test'
 
 
@@ -27,6 +27,7 @@ def _start(on_lost=lambda reason: None, **kwargs) -> StateRelay:
                       **kwargs)
 
 
+@pytest.mark.integration
 def test_every_message_is_published_in_order(relay_env):
     received = []
     probe = relay_env.node('relay_probe')
@@ -45,6 +46,7 @@ def test_every_message_is_published_in_order(relay_env):
     assert relay.process.exitcode == 0   # the pipe closed: the child ended by itself
 
 
+@pytest.mark.integration
 def test_killed_child_is_reported_once_and_later_messages_are_ignored(relay_env):
     reasons = []
     reported = threading.Event()
@@ -69,6 +71,7 @@ def test_killed_child_is_reported_once_and_later_messages_are_ignored(relay_env)
     assert relay.lost == reasons[0]
 
 
+@pytest.mark.integration
 def test_a_child_that_falls_behind_never_blocks_put_and_the_oldest_are_counted(relay_env):
     relay = _start(capacity=50)
     try:
@@ -84,3 +87,31 @@ def test_a_child_that_falls_behind_never_blocks_put_and_the_oldest_are_counted(r
 def test_capacity_below_one_is_refused():
     with pytest.raises(ValueError, match='state relay capacity = 0 must be at least 1'):
         StateRelay('x', '/', {}, lambda reason: None, capacity=0)
+
+
+SNAPSHOT = DeviceSnapshot(stamp_ns=1_500_000_000, angle=0.1, velocity=-0.2, loadcell_torque=3.0,
+                          motor_current=0.4, commanded_torque=2.5, enabled=True, safe_state=False,
+                          device_fault_bits=2, driver_fault_bits=4, fault_text='why')
+
+
+def test_the_driver_snapshot_becomes_the_messages_that_have_a_subscriber():
+    assert list(relay_messages('device', SNAPSHOT, lambda key: False)) == []
+    only_state = list(relay_messages('device', SNAPSHOT, lambda key: key == 'state'))
+    assert [key for key, _ in only_state] == ['state']
+    messages = dict(relay_messages('device', SNAPSHOT, lambda key: True))
+    state, joint = messages['state'], messages['joint']
+    assert (state.header.stamp.sec, state.header.stamp.nanosec) == (1, 500_000_000)
+    assert state.header.frame_id == ANKLE_JOINT
+    assert (state.ankle_angle, state.ankle_velocity, state.loadcell_torque, state.motor_current,
+            state.commanded_torque, state.enabled, state.safe_state, state.device_fault_bits,
+            state.driver_fault_bits, state.fault_text) == tuple(SNAPSHOT)[1:]
+    assert joint.header.stamp == state.header.stamp
+    assert list(joint.name) == [ANKLE_JOINT]
+    assert (list(joint.position), list(joint.velocity), list(joint.effort)) == ([0.1], [-0.2], [3.0])
+
+
+@pytest.mark.parametrize('expand', [publish_as_given, relay_messages])
+def test_any_other_payload_is_the_message_of_its_topic_while_it_has_a_subscriber(expand):
+    message = Float64(data=1.0)
+    assert list(expand('latency', message, lambda key: key == 'latency')) == [('latency', message)]
+    assert list(expand('latency', message, lambda key: False)) == []

@@ -14,16 +14,18 @@ Lifecycle (docs/safety.md, docs/vsem_protocol.md):
   (within ``autostart_timeout``); the lifecycle services work as usual.
 
 Data path: each fresh ``/ankle/torque_command`` -> who may command torque
-(:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, checked at every tick from the ROS
-graph; with ``command_key_file``, the command's HMAC, sequence and stamp; docs/security.md) ->
+(:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, judged from the ROS graph when
+the subscription's matched publishers change, while one is unidentified, and every 50 ms; with
+``command_key_file``, the command's HMAC, sequence and stamp; docs/security.md) ->
 :class:`~vsem_driver.safety.SafetySupervisor` -> one torque frame. The frames each way, their
 counters and the device's last frames are the :class:`~vsem_driver.session.DeviceSession`'s
 (pure, no ROS); this node is its ROS side. A frame reader thread passes the device frames to it
-and builds ``/prosthesis/state`` and ``/prosthesis/joint_states`` on every state frame (lowest
-latency, no polling); a tick timer runs the watchdog and the device timeouts and sends the host
-heartbeat. What the node publishes goes out through a child process
-(:class:`~vsem_driver.state_relay.StateRelay`): no DDS write, which can block every thread of
-a Python process for ~335 ms, happens in the process that owns the CAN bus.
+and, on every state frame, hands a :class:`DeviceSnapshot` to the relay for
+``/prosthesis/state`` and ``/prosthesis/joint_states`` (lowest latency, no polling); a tick timer
+runs the watchdog and the device timeouts and sends the host heartbeat. What the node publishes
+goes out through a child process (:class:`~vsem_driver.state_relay.StateRelay`): no DDS write,
+which can block every thread of a Python process for ~335 ms, happens in the process that owns
+the CAN bus.
 ``~/set_enabled`` enables (clearing latched faults whose cause is gone) or disables.
 """
 from __future__ import annotations
@@ -31,6 +33,7 @@ from __future__ import annotations
 import threading
 import time
 import traceback
+from typing import NamedTuple
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -51,7 +54,8 @@ from .interface import (
     KEY_STALE_COMMANDS_DROPPED, KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, KEY_STALLS_IN_WINDOW,
     SERVICE_SET_ENABLED, STREAM_QOS, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
     TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_joint_state,
-    SAFETY_PARAMETER_GROUP, describe_faults, safety_parameter, stamp_age_s, stamp_to_ns)
+    SAFETY_PARAMETER_GROUP, describe_faults, ns_to_stamp, safety_parameter, stamp_age_s,
+    stamp_to_ns)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .runtime import run_node
@@ -61,6 +65,9 @@ from .state_relay import StateRelay
 from .transport import BusReader, TransportError, open_bus
 
 DIAGNOSTICS_PERIOD_S = 1.0
+# The command topic's publishers are judged from the ROS graph (~50 us) at the tick when their
+# matched count changes, while one of them is still unidentified, and at least this often.
+PUBLISHER_RECHECK_PERIOD_S = 0.05
 
 PARAMETERS = {
     **BUS_PARAMETERS,
@@ -86,6 +93,47 @@ PARAMETERS = {
 }
 
 
+class DeviceSnapshot(NamedTuple):
+    """What ``/prosthesis/state`` and ``/prosthesis/joint_states`` say at ``stamp_ns``, as plain
+    values: the driver hands it to its relay, which builds the messages (:func:`relay_messages`).
+    Units and meaning as in ``ProsthesisState.msg``."""
+    stamp_ns: int
+    angle: float
+    velocity: float
+    loadcell_torque: float
+    motor_current: float
+    commanded_torque: float
+    enabled: bool
+    safe_state: bool
+    device_fault_bits: int
+    driver_fault_bits: int
+    fault_text: str
+
+
+def relay_messages(key, payload, wanted):
+    """The relay's ``expand`` (runs in its child): a :class:`DeviceSnapshot` under ``'device'``
+    becomes the state and joint-state messages that have a subscriber; any other payload is the
+    message of the topic ``key``."""
+    if key != 'device':
+        if wanted(key):
+            yield key, payload
+        return
+    stamp = ns_to_stamp(payload.stamp_ns)
+    if wanted('state'):
+        msg = ProsthesisState(
+            ankle_angle=payload.angle, ankle_velocity=payload.velocity,
+            loadcell_torque=payload.loadcell_torque, motor_current=payload.motor_current,
+            commanded_torque=payload.commanded_torque, enabled=payload.enabled,
+            safe_state=payload.safe_state, device_fault_bits=payload.device_fault_bits,
+            driver_fault_bits=payload.driver_fault_bits, fault_text=payload.fault_text)
+        msg.header.stamp = stamp
+        msg.header.frame_id = ANKLE_JOINT
+        yield 'state', msg
+    if wanted('joint'):
+        yield 'joint', ankle_joint_state(JointState, Header(stamp=stamp), payload.angle,
+                                         payload.velocity, payload.loadcell_torque)
+
+
 class VsemDriverNode(LifecycleNode):
     """The lifecycle driver: torque commands in, CAN frames out, device state published."""
 
@@ -101,6 +149,8 @@ class VsemDriverNode(LifecycleNode):
         self._verifier: CommandVerifier | None = None
         self._publisher_verdict = PublisherVerdict((), ())
         self._command_publishers: tuple[str, ...] = ()   # as last judged
+        self._matched_publishers = 0   # the subscription's matched count when last judged
+        self._next_publisher_check = 0.0
         self._stale_commands = 0   # signed commands dropped for their stamp
         self._tick_timer = None
         self._autostart_timer = None
@@ -115,7 +165,7 @@ class VsemDriverNode(LifecycleNode):
             topics['latency'] = (Float64, self.resolve_topic_name(TOPIC_COMMAND_LATENCY),
                                  STREAM_QOS)
         self._relay = StateRelay(f'{self.get_name()}_relay', self.get_namespace(), topics,
-                                 self._on_relay_lost)
+                                 self._on_relay_lost, expand=relay_messages)
         self._command_subscription = self.create_subscription(
             AnkleTorque, TOPIC_TORQUE_COMMAND, self._on_torque_command, STREAM_QOS.profile())
         self.create_service(SetEnabled, SERVICE_SET_ENABLED, self._on_set_enabled)
@@ -194,6 +244,7 @@ class VsemDriverNode(LifecycleNode):
             self._session = DeviceSession(protocol, self._supervisor, bus)
             self._publisher_check, self._verifier = publisher_check, verifier
             self._publisher_verdict = PublisherVerdict((), ())
+            self._next_publisher_check = 0.0
             self._next_diagnostics = 0.0
             self._apply(now, self._supervisor.tick(now))
         self._reader = BusReader(bus, self._on_frame, self._on_bus_error, name='vsem-can-reader')
@@ -312,7 +363,7 @@ class VsemDriverNode(LifecycleNode):
             return
         with self._lock:
             # a publisher matched since the last tick is judged before its command is used
-            if self._command_subscription.get_publisher_count() != len(self._command_publishers):
+            if self._command_subscription.get_publisher_count() != self._matched_publishers:
                 self._check_command_publishers(now)
             if self._publisher_verdict.unidentified:
                 return   # held while a publisher's node is unknown: nothing says who sent it
@@ -373,7 +424,9 @@ class VsemDriverNode(LifecycleNode):
         return response
 
     def _check_command_publishers(self, now: float) -> None:
-        """Judge the publishers of the command topic (ROS graph, ~40 us) and report intruders."""
+        """Judge the publishers of the command topic (ROS graph, ~50 us) and report intruders."""
+        self._matched_publishers = self._command_subscription.get_publisher_count()
+        self._next_publisher_check = now + PUBLISHER_RECHECK_PERIOD_S
         infos = self.get_publishers_info_by_topic(TOPIC_TORQUE_COMMAND)
         self._command_publishers = tuple(sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                                                 for i in infos))
@@ -387,7 +440,12 @@ class VsemDriverNode(LifecycleNode):
         with self._lock:
             if not self._bus_open:
                 return
-            self._check_command_publishers(now)
+            if (now >= self._next_publisher_check or self._publisher_verdict.unidentified
+                    or self._command_subscription.get_publisher_count()
+                    != self._matched_publishers):
+                self._check_command_publishers(now)   # the supervisor's tick included
+            else:
+                self._apply(now, self._supervisor.tick(now))
             self._session.tick(now)
         if now >= self._next_diagnostics:
             self._next_diagnostics = now + DIAGNOSTICS_PERIOD_S
@@ -438,24 +496,10 @@ class VsemDriverNode(LifecycleNode):
             session = self._session
             state, loadcell, status = session.state, session.loadcell, session.status
             output, commanded = session.output, session.commanded_torque
-        stamp = self.get_clock().now().to_msg()
-        msg = ProsthesisState()
-        msg.header.stamp = stamp
-        msg.header.frame_id = ANKLE_JOINT
-        msg.ankle_angle = state.angle
-        msg.ankle_velocity = state.velocity
-        msg.loadcell_torque = loadcell.torque
-        msg.motor_current = loadcell.current
-        msg.commanded_torque = commanded if output.enable else 0.0
-        msg.enabled = status.enabled
-        msg.safe_state = output.safe_state
-        msg.device_fault_bits = status.fault_bits
-        msg.driver_fault_bits = output.faults
-        msg.fault_text = output.text or output.stall
-        joint = ankle_joint_state(JointState, Header(stamp=stamp), state.angle, state.velocity,
-                                  loadcell.torque)
-        self._relay.put('state', msg)
-        self._relay.put('joint', joint)
+        self._relay.put('device', DeviceSnapshot(
+            self.get_clock().now().nanoseconds, state.angle, state.velocity, loadcell.torque,
+            loadcell.current, commanded if output.enable else 0.0, status.enabled,
+            output.safe_state, status.fault_bits, output.faults, output.text or output.stall))
 
     def _publish_diagnostics(self) -> None:
         session = self._session
