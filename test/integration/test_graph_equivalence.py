@@ -15,7 +15,7 @@ import pytest
 from emg_ankle_control.model import msk, parameters
 from emg_ankle_control.topics import stamp_to_ns
 from emg_ankle_control.recordings.trial_io import load_trial
-from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
+from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MskState, MuscleActivation
 from rosgraph import CONFIG, PROBE_QOS, REAL_WALKING
 
 pytestmark = pytest.mark.integration
@@ -42,13 +42,15 @@ def _raw_emg_csv(path, seconds=2.0, rate=1000.0, seed=3):
 
 def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
     """Start the three nodes on ``trial_path``; return the recorded messages by topic."""
-    received = {'raw': [], 'activation': [], 'torque': []}
+    received = {'raw': [], 'activation': [], 'torque': [], 'msk_state': []}
     probe = ros_graph.node()
     probe.create_subscription(EmgSamples, '/emg/raw', received['raw'].append, PROBE_QOS)
     recorders = [probe.create_subscription(MuscleActivation, '/emg/activation',
                                            received['activation'].append, PROBE_QOS),
                  probe.create_subscription(AnkleTorque, '/ankle/torque_command',
-                                           received['torque'].append, PROBE_QOS)]
+                                           received['torque'].append, PROBE_QOS),
+                 probe.create_subscription(MskState, '/msk/state', received['msk_state'].append,
+                                           PROBE_QOS)]
     common = ('--ros-args', '--params-file', str(PARAMS))
     ros_graph.start('emg_ankle_control', 'msk_node', *common,
                     '-p', 'angle_source:=intact', '-p', 'angle_sync:=stamp',
@@ -102,6 +104,17 @@ def _check_against_batch(received, trial, envelope, rate_factor=1.0):
     # the angle each command used is the trial's angle of its own sample (stamp pairing)
     np.testing.assert_array_equal([m.ankle_angle for m in torque], trial.ankle_angle)
     np.testing.assert_allclose([m.torque for m in torque], batch.torque, rtol=0, atol=1e-9)
+    # /msk/state (published while subscribed, as here): the muscles of each command
+    states = received['msk_state']
+    assert [m.sequence for m in states] == list(range(n))
+    assert [stamp_to_ns(m.header.stamp) for m in states] == list(stamps)
+    np.testing.assert_array_equal([m.ankle_angle for m in states], trial.ankle_angle)
+    np.testing.assert_array_equal([m.dorsiflexor.torque for m in states],
+                                  [m.dorsiflexor_torque for m in torque])
+    np.testing.assert_array_equal([m.plantarflexor.torque for m in states],
+                                  [m.plantarflexor_torque for m in torque])
+    np.testing.assert_array_equal([m.dorsiflexor.activation for m in states],
+                                  [m.activation_dorsiflexor[-1] for m in activation])
     assert np.ptp(batch.torque) > 1.0, 'the trial must exercise the model (torque varies)'
 
 

@@ -14,7 +14,9 @@ For ``synthetic`` and ``file`` the source is the acquisition clock: sample k is 
 ``t0 + k / (sample_rate * rate_factor)`` and published when that time has come (late timer ticks
 are caught up, nothing is skipped). These sources also publish the trial's intact-side ankle angle
 and torque on ``/intact/joint_states`` (one message per packet, the packet's last sample, sent
-before the packet), so the open-loop task and replay tests have their reference angle. The clock
+right after the packet: the EMG, on the path of the torque command, goes first; the angle, one
+hop from ``msk_node`` against the EMG's two, still arrives there first), so the open-loop task
+and replay tests have their reference angle. The clock
 starts at the first timer tick, or once ``/emg/raw`` has ``start_after_subscribers`` subscribers
 and ``/intact/joint_states`` has ``start_after_intact_subscribers`` (a reference-angle consumer
 such as ``msk_node`` with ``angle_source: intact`` would otherwise miss the first angles while its
@@ -150,9 +152,9 @@ class EmgAcquisitionNode(Node):
         if not self.source.started:
             self._start_clock(n, now)
         for packet in self.source.packets(n, now):
+            self._publish(packet.stamp, packet.block)
             if packet.intact is not None and self.settings['publish_intact']:
                 self._publish_intact(packet.intact)
-            self._publish(packet.stamp, packet.block)
         if self.source.finished:
             samples = self.source.samples
             self.get_logger().info(f'end of the recording after {samples} samples')

@@ -2,7 +2,9 @@
 
 Subscribes ``/emg/activation`` and the ankle angle, evaluates the Hill-type muscle model of
 ``emg_ankle_control.model`` and publishes ``/ankle/torque_command`` (``AnkleTorque``, one per
-activation packet, computed at the packet's last sample) and ``/msk/state`` (``MskState``).
+activation packet, computed at the packet's last sample) and ``/msk/state`` (``MskState``; built
+and published, after the command, only while it has a subscriber: it is volatile, so a message
+nobody is matched to would reach nobody).
 
 Angle source (parameter ``angle_source``):
 - ``prosthesis`` (default, the closed loop): the encoder angle and velocity of
@@ -201,12 +203,13 @@ class MskNode(Node):
         command.header.frame_id = (msg.header.frame_id if self._command_key is None else
                                    sign_command(self._command_key, msg.sequence, stamp_ns, torque))
         self.torque_publisher.publish(command)
-        state = MskState(sequence=msg.sequence, ankle_angle=float(angle),
-                         ankle_velocity=float(velocity))
-        state.header = command.header
-        state.dorsiflexor = _muscle_state(sample.dorsiflexor)
-        state.plantarflexor = _muscle_state(sample.plantarflexor)
-        self.state_publisher.publish(state)
+        if self.state_publisher.get_subscription_count():
+            state = MskState(sequence=msg.sequence, ankle_angle=float(angle),
+                             ankle_velocity=float(velocity))
+            state.header = command.header
+            state.dorsiflexor = _muscle_state(sample.dorsiflexor)
+            state.plantarflexor = _muscle_state(sample.plantarflexor)
+            self.state_publisher.publish(state)
         self.health.count('commands')
         if self.health.level != DiagnosticStatus.OK:
             self.health.set(DiagnosticStatus.OK, 'ok')
