@@ -61,7 +61,7 @@ from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameter
 from .runtime import run_node
 from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .session import DeviceSession, Report, fault_text, stall_text
-from .state_relay import StateRelay
+from .state_relay import StateRelay, publish_as_given
 from .transport import BusReader, TransportError, open_bus
 
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -115,8 +115,7 @@ def relay_messages(key, payload, wanted):
     becomes the state and joint-state messages that have a subscriber; any other payload is the
     message of the topic ``key``."""
     if key != 'device':
-        if wanted(key):
-            yield key, payload
+        yield from publish_as_given(key, payload, wanted)
         return
     stamp = ns_to_stamp(payload.stamp_ns)
     if wanted('state'):
@@ -363,7 +362,7 @@ class VsemDriverNode(LifecycleNode):
             return
         with self._lock:
             # a publisher matched since the last tick is judged before its command is used
-            if self._command_subscription.get_publisher_count() != self._matched_publishers:
+            if self._command_publishers_changed():
                 self._check_command_publishers(now)
             if self._publisher_verdict.unidentified:
                 return   # held while a publisher's node is unknown: nothing says who sent it
@@ -423,6 +422,10 @@ class VsemDriverNode(LifecycleNode):
         self._publish_state()
         return response
 
+    def _command_publishers_changed(self) -> bool:
+        """The subscription's matched publishers changed since they were last judged (~2 us)."""
+        return self._command_subscription.get_publisher_count() != self._matched_publishers
+
     def _check_command_publishers(self, now: float) -> None:
         """Judge the publishers of the command topic (ROS graph, ~50 us) and report intruders."""
         self._matched_publishers = self._command_subscription.get_publisher_count()
@@ -441,8 +444,7 @@ class VsemDriverNode(LifecycleNode):
             if not self._bus_open:
                 return
             if (now >= self._next_publisher_check or self._publisher_verdict.unidentified
-                    or self._command_subscription.get_publisher_count()
-                    != self._matched_publishers):
+                    or self._command_publishers_changed()):
                 self._check_command_publishers(now)   # the supervisor's tick included
             else:
                 self._apply(now, self._supervisor.tick(now))

@@ -91,8 +91,8 @@ class StateRelay:
     topics : dict
         ``key -> (message type, absolute topic name, :class:`~vsem_driver.interface.StreamQos`)``.
     on_lost : callable
-        Called once, from the relay's thread, with the reason, if the child dies while the
-        driver runs.
+        Called once with the reason, if the child dies while the driver runs: from the relay's
+        thread, or from the thread whose ``put`` found the pipe broken.
     capacity : int
         Payloads queued at the most; beyond it the oldest is dropped and counted in ``dropped``.
     expand : callable
@@ -131,9 +131,9 @@ class StateRelay:
         with self._condition:
             if self._stopping or self.lost:
                 return
-            if not self._items and not self._sending:
+            if not self._items and not self._sending and self._room.poll(0):
                 data = pickle.dumps([(key, payload)], pickle.HIGHEST_PROTOCOL)
-                if len(data) <= DIRECT_WRITE_MAX and self._room.poll(0):
+                if len(data) <= DIRECT_WRITE_MAX:
                     try:
                         self._sender.send_bytes(data)
                         return
