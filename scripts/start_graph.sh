@@ -7,7 +7,7 @@
 #
 # Usage: scripts/start_graph.sh [--sim] [--no-acquisition] [--params FILE] [--graph FILE]
 #                               [--driver FILE] [--sim-config FILE] [--log-dir DIR]
-#                               [--set NODE:NAME:=VALUE ...]
+#                               [--set NODE:NAME:=VALUE ...] [--realtime PRIORITY]
 #   --sim             simulated VSeM on a loopback CAN bus instead of the real device (without
 #                     --sim: socketcan can0, config/vsem_driver_device.yaml), worn by the
 #                     simulated person (config/vsem_sim_weight_bearing.yaml)
@@ -22,6 +22,9 @@
 #   --log-dir DIR     the nodes' logs (default log/graph)
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
 #                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
+#   --realtime PRIO   the control nodes (acquisition, activation, MSK, driver) run under
+#                     SCHED_FIFO at priority PRIO (1-99, `chrt --fifo`); never the simulated
+#                     hardware. Refused if this user may not (docs/realtime.md)
 # Works the same on an apt-installed ROS 2 Jazzy with the workspace built by colcon.
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -30,6 +33,7 @@ source "$ROOT/scripts/env.sh" || exit 1
 
 SIM=0 ACQUISITION=1 FREE_FOOT=0
 PARAMS=
+REALTIME=
 GRAPH=$ROOT/config/graph.yaml
 DRIVER=$ROOT/config/vsem_driver.yaml
 DEVICE_BUS=$ROOT/config/vsem_driver_device.yaml
@@ -40,7 +44,7 @@ LOG_DIR=$ROOT/log/graph
 EXTRA=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --params|--graph|--driver|--sim-config|--log-dir|--set)
+    --params|--graph|--driver|--sim-config|--log-dir|--set|--realtime)
       [ $# -ge 2 ] || { echo "start_graph.sh: $1 needs a value (see --help)" >&2; exit 2; } ;;
   esac
   case "$1" in
@@ -53,7 +57,8 @@ while [ $# -gt 0 ]; do
     --sim-config) SIM_CONFIG=$2; shift ;;
     --log-dir) LOG_DIR=$2; shift ;;
     --set) EXTRA+=("$2"); shift ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    --realtime) REALTIME=$2; shift ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
     *) echo "start_graph.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -68,6 +73,22 @@ for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "$WEIGHT_BEARING" "$SIM_CONFIG
     ${DEVICE_BUS:+"$DEVICE_BUS"}; do
   [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
 done
+# --realtime: checked before anything starts; the control nodes get `chrt --fifo` (all their
+# threads, DDS's included, inherit it), the simulated hardware never (it stands for the device's
+# own processor)
+CONTROL_PREFIX=()
+if [ -n "$REALTIME" ]; then
+  if ! [[ $REALTIME =~ ^[0-9]+$ ]] || [ "$REALTIME" -lt 1 ] || [ "$REALTIME" -gt 99 ]; then
+    echo "start_graph.sh: --realtime $REALTIME is not a SCHED_FIFO priority: use an integer in [1, 99]" >&2
+    exit 2
+  fi
+  if ! chrt --fifo "$REALTIME" true 2>/dev/null; then
+    echo "start_graph.sh: --realtime $REALTIME: this user may not use SCHED_FIFO priority $REALTIME" \
+      "(the rtprio limit is $(ulimit -r); it needs rtprio >= $REALTIME or CAP_SYS_NICE: see docs/realtime.md)" >&2
+    exit 2
+  fi
+  CONTROL_PREFIX=(chrt --fifo "$REALTIME")
+fi
 mkdir -p "$LOG_DIR"
 
 declare -A PIDS=()
@@ -101,8 +122,10 @@ PY
 start() {
   local name=$1 pkg=$2 exe=$3; shift 3
   local path=$ROOT/install/$pkg/lib/$pkg/$exe
+  local prefix=()
+  case "$name" in can_bus|vsem_sim_node) ;; *) prefix=("${CONTROL_PREFIX[@]}") ;; esac
   [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
-  "$path" "$@" > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  "${prefix[@]}" "$path" "$@" > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
   PIDS[$name]=$!
   ORDER+=("$name")
 }
@@ -179,7 +202,7 @@ if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30; 
   stop_all; exit 1
 fi
 echo "start_graph.sh: graph up: ${NODES[*]} (ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}," \
-  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE); Ctrl-C stops it"
+  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE${REALTIME:+, control nodes SCHED_FIFO $REALTIME}); Ctrl-C stops it"
 
 # Any process that ends stops the graph.
 while true; do

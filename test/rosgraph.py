@@ -11,6 +11,7 @@ from __future__ import annotations
 import fcntl
 import itertools
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -18,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,6 +86,17 @@ def executable(package: str, name: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f'{path} is not installed: run scripts/setup.sh first')
     return path
+
+
+def without_sys_nice() -> list[str]:
+    """A command prefix that runs its command without CAP_SYS_NICE (``setpriv``, for root; no
+    prefix for another user, who has not got it), so that an rtprio limit of 0 refuses
+    SCHED_FIFO."""
+    if os.geteuid() != 0:
+        return []
+    if shutil.which('setpriv') is None:
+        pytest.skip('setpriv (util-linux) is not installed: root cannot drop CAP_SYS_NICE')
+    return ['setpriv', '--bounding-set', '-sys_nice', '--inh-caps', '-sys_nice']
 
 
 class ProcessDied(AssertionError):

@@ -18,7 +18,7 @@ import pytest
 from emg_ankle_control.bench import figures as bench_figures
 from emg_ankle_control.bench import fit, live, model
 from emg_ankle_control.bench.figures import Figure, Results
-from rosgraph import next_domain_id
+from rosgraph import next_domain_id, without_sys_nice
 
 FIGURE_KEYS = {'name', 'value', 'unit', 'target', 'met', 'note'}
 
@@ -87,12 +87,20 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
     assert set(live.GRAPH_NODES) | set(live.HARDWARE) == set(graph.cpu)
     assert len(bare.cpu) == len(live.RELAY_STAGES)
     assert bare.frames > 0
+    # normal scheduling: every process of both runs says so in the summary
+    for run in (graph, bare):
+        assert set(run.scheduling) == set(run.cpu)
+        assert set(run.scheduling.values()) == {'SCHED_OTHER'}, run.scheduling
     # figure assembly (the same short runs stand in for every configuration)
-    runs = {key: graph if key.startswith('graph') else bare
-            for key in ('graph_1', 'bare_1', 'graph_10', 'bare_10', 'graph_2000', 'graph_4000')}
+    keys = ('graph_1', 'bare_1', 'graph_10', 'bare_10', 'graph_2000', 'graph_4000')
+    runs = {key: graph if key.startswith('graph') else bare for key in keys}
     figures = live.figures_from_runs(runs)
     names = [f.name for f in figures]
     assert len(names) == len(set(names)) == 2 * 12 + 3
+    runs.update(graph_10_realtime=graph, bare_10_realtime=bare)
+    names = [f.name for f in live.figures_from_runs(runs)]
+    assert len(names) == len(set(names)) == 3 * 12 + 3
+    assert 'live.x10_realtime.overhead_p99_graph_over_bare' in names
     assert {f.name for f in figures if f.target} >= {
         'live.x1.latency_p99', 'live.x1.latency_max', 'live.x1.overhead_p99_graph_over_bare',
         'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99'}
@@ -148,3 +156,28 @@ def test_loopback_transport_benchmark_prints_its_figures():
         ('client 0x110', '0x020'), ('client 0x020', '0x110'),
         ('recorder', '0x020'), ('recorder', '0x110')}, out
     assert all(int(received) > 0 and int(sent) > 0 for _, _, received, sent in rows), out
+
+
+@pytest.mark.timeout(120)
+def test_realtime_bare_chain_runs_under_sched_fifo():
+    refusal = live.realtime_refusal()
+    if refusal:
+        pytest.skip(refusal)
+    bare = live.run_bare_chain(3.0, samples_per_packet=10, domain_id=next_domain_id(),
+                               realtime=live.REALTIME_PRIORITY)
+    assert bare.frames > 0, bare.summary()
+    assert set(bare.scheduling.values()) == {f'SCHED_FIFO {live.REALTIME_PRIORITY}'}, \
+        bare.scheduling
+    assert 'SCHED_FIFO' in bare.label
+
+
+def test_realtime_refusal_names_the_priority_and_the_limit():
+    """Without CAP_SYS_NICE and with an rtprio limit of 0, SCHED_FIFO is refused with a reason."""
+    code = ('from emg_ankle_control.bench import live; import sys; '
+            'sys.stdout.write(live.realtime_refusal(40))')
+    result = subprocess.run(
+        without_sys_nice() + ['bash', '-c', f'ulimit -r 0 && exec {sys.executable} -c "{code}"'],
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'SCHED_FIFO priority 40 is not permitted' in result.stdout
+    assert 'rtprio limit 0' in result.stdout

@@ -5,7 +5,10 @@
 - a killed ``msk_node`` ends in the driver's safe state within one watchdog period (and the fault
   suite's allowance, docs/faults.md), read from the frames on the bus, while the rest of the
   graph keeps running;
-- ``scripts/start_graph.sh --sim`` brings the graph up, and SIGINT leaves no process behind.
+- ``scripts/start_graph.sh --sim`` brings the graph up, and SIGINT leaves no process behind;
+  with ``--realtime`` its control nodes (every thread, the driver's relay child) run under
+  SCHED_FIFO and the simulated hardware does not, and a priority it may not use or that is not
+  one is refused before anything starts.
 """
 from __future__ import annotations
 
@@ -19,12 +22,16 @@ import pytest
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG
+from emg_ankle_control.bench.live import HARDWARE, realtime_refusal, scheduling_of
+from emg_ankle_control.topics import DRIVER_NODE, GRAPH_NODES
+from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG, without_sys_nice
 from vsem_harness import COUPLING
 from vsem_driver import protocol as proto
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 PARAMS = str(CONFIG / 'msk_params.yaml')
+#: SCHED_FIFO priority of the --realtime test (any of 1-99 would do)
+REALTIME_TEST_PRIORITY = 30
 
 
 def _start_controller(graph):
@@ -153,3 +160,67 @@ def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
     while _graph_processes(ros_graph.domain_id) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _graph_processes(ros_graph.domain_id) == []
+
+
+def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph, tmp_path):
+    refusal = realtime_refusal(REALTIME_TEST_PRIORITY)
+    if refusal:
+        pytest.skip(refusal)
+    commands = []
+    ros_graph.node().create_subscription(AnkleTorque, '/ankle/torque_command', commands.append,
+                                         PROBE_QOS)
+    log_path = tmp_path / 'start_graph.log'
+    script = subprocess.Popen(
+        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
+         str(tmp_path / 'graph'), '--realtime', str(REALTIME_TEST_PRIORITY)],
+        env=ros_graph.env, stdout=open(log_path, 'w'), stderr=subprocess.STDOUT,
+        start_new_session=True)
+    try:
+        assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
+            log_path.read_text()[-3000:]
+        assert f'control nodes SCHED_FIFO {REALTIME_TEST_PRIORITY}' in log_path.read_text()
+        assert ros_graph.spin_until(lambda: len(commands) > 50, 30.0), log_path.read_text()[-3000:]
+        processes = _graph_processes(ros_graph.domain_id)
+        scheduling = {}
+        for process in processes:
+            name = next((node for node in GRAPH_NODES + HARDWARE
+                         if node in ' '.join(process.cmdline()[:2])), None)
+            if name is not None:
+                scheduling[name] = scheduling_of(process.pid)
+        assert scheduling == {
+            **{node: f'SCHED_FIFO {REALTIME_TEST_PRIORITY}' for node in GRAPH_NODES},
+            **{node: 'SCHED_OTHER' for node in HARDWARE}}, scheduling
+        # every thread of a control node (DDS's included) and the driver's relay child (the
+        # node's other child is the shell of its log pipeline, which stays SCHED_OTHER)
+        driver = next(p for p in processes if DRIVER_NODE in ' '.join(p.cmdline()[:2]))
+        relay = [child for child in driver.children()
+                 if 'multiprocessing.spawn' in ' '.join(child.cmdline())]
+        assert len(relay) == 1, driver.children()
+        threads = [thread.id for process in (driver, relay[0]) for thread in process.threads()]
+        assert len(threads) > 6
+        assert {scheduling_of(tid) for tid in threads} == {
+            f'SCHED_FIFO {REALTIME_TEST_PRIORITY}'}
+        os.killpg(script.pid, signal.SIGINT)
+        assert script.wait(timeout=30) == 0
+    finally:
+        if script.poll() is None:
+            os.killpg(script.pid, signal.SIGKILL)
+    assert 'Traceback' not in log_path.read_text()
+
+
+@pytest.mark.parametrize('priority, prefix, says', [
+    ('0', False, '--realtime 0 is not a SCHED_FIFO priority: use an integer in [1, 99]'),
+    ('fast', False, '--realtime fast is not a SCHED_FIFO priority: use an integer in [1, 99]'),
+    ('40', True, '--realtime 40: this user may not use SCHED_FIFO priority 40 (the rtprio limit '
+                 'is 0; it needs rtprio >= 40 or CAP_SYS_NICE: see docs/realtime.md)'),
+])
+def test_start_graph_refuses_a_realtime_priority_it_cannot_use(ros_graph, tmp_path, priority,
+                                                               prefix, says):
+    command = (f'ulimit -r 0 && exec bash {ROOT / "scripts" / "start_graph.sh"} --sim '
+               f'--log-dir {tmp_path / "graph"} --realtime {priority}')
+    result = subprocess.run((without_sys_nice() if prefix else []) + ['bash', '-c', command],
+                            env=ros_graph.env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.strip() == f'start_graph.sh: {says}'
+    assert _graph_processes(ros_graph.domain_id) == []
+    assert not (tmp_path / 'graph').exists()   # refused before anything started

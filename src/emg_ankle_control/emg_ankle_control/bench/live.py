@@ -21,6 +21,10 @@ the driver's figure includes its state-relay child process.
 Bare run: the four processes of :mod:`emg_ankle_control.bench.relay` (same message types and
 sizes, executor and QoS), measured by the same probe on ``/bench/...``.
 
+Real-time runs (``realtime``): the graph with ``start_graph.sh --realtime PRIORITY`` (its four
+control nodes under SCHED_FIFO, the simulated hardware not) and the bare chain's four processes
+under ``chrt --fifo PRIORITY``: the same scheduling for both chains (docs/realtime.md).
+
 Every run is bounded: the processes get a lifetime, and are stopped (SIGINT, then SIGTERM /
 SIGKILL by process id) at the end of the window.
 """
@@ -28,6 +32,7 @@ from __future__ import annotations
 
 import os
 import re
+import resource
 import signal
 import subprocess
 import sys
@@ -88,6 +93,22 @@ START_TIMEOUT_S = 45.0
 #: (:data:`DOMAIN_ENV`) overrides it.
 DEFAULT_DOMAIN = 102
 DOMAIN_ENV = 'EMG_ANKLE_BENCH_DOMAIN'
+#: SCHED_FIFO priority of the real-time runs (docs/realtime.md: below a PREEMPT_RT kernel's
+#: interrupt threads, 50)
+REALTIME_PRIORITY = 40
+
+
+def realtime_refusal(priority: int = REALTIME_PRIORITY) -> str:
+    """Why this process may not start SCHED_FIFO processes at ``priority`` ('' if it may)."""
+    try:
+        permitted = subprocess.run(['chrt', '--fifo', str(priority), 'true'],
+                                   capture_output=True).returncode == 0
+    except FileNotFoundError:
+        return 'chrt (util-linux) is not installed'
+    if permitted:
+        return ''
+    return (f'SCHED_FIFO priority {priority} is not permitted for this user (rtprio limit '
+            f'{resource.getrlimit(resource.RLIMIT_RTPRIO)[0]}, no CAP_SYS_NICE: docs/realtime.md)')
 
 
 def bench_domain(default: int = DEFAULT_DOMAIN) -> int:
@@ -178,6 +199,19 @@ class Probe:
         self.node.destroy_node()
         self.executor.shutdown()
         self.context.try_shutdown()
+
+
+def scheduling_of(pid: int) -> str:
+    """The scheduling policy of process ``pid``: ``SCHED_FIFO <priority>``, ``SCHED_OTHER``, ...;
+    '' for one that has ended."""
+    try:
+        policy = os.sched_getscheduler(pid)
+        priority = os.sched_getparam(pid).sched_priority
+    except OSError:
+        return ''
+    name = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR',
+            os.SCHED_BATCH: 'SCHED_BATCH', os.SCHED_IDLE: 'SCHED_IDLE'}.get(policy, str(policy))
+    return f'{name} {priority}' if priority else name
 
 
 def _cpu_seconds(process: psutil.Process) -> float:
@@ -279,7 +313,8 @@ def environment(domain_id: int) -> dict:
 
 @dataclass
 class RunResult:
-    """One measured run: latencies (s), loss counts, CPU per process (% of one core)."""
+    """One measured run: latencies (s), loss counts, CPU per process (% of one core) and each
+    process's scheduling policy."""
 
     label: str
     seconds: float
@@ -291,6 +326,7 @@ class RunResult:
     cpu: dict
     stages: dict
     problems: list
+    scheduling: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         ms = 1e3 * self.latency
@@ -301,7 +337,8 @@ class RunResult:
                     'max': float(ms.max()) if ms.size else np.nan},
                 'lost_emg_packets': self.raw_gaps, 'lost_commands': self.command_gaps,
                 'commands_without_frame': self.commands - self.frames,
-                'cpu_percent': self.cpu, 'stages_ms': self.stages, 'problems': self.problems}
+                'cpu_percent': self.cpu, 'scheduling': self.scheduling, 'stages_ms': self.stages,
+                'problems': self.problems}
 
 
 def _gaps(rows: list, window: tuple[int, int]) -> int:
@@ -320,6 +357,7 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
     if not probe.spin(START_TIMEOUT_S, until=lambda: len(recording.latency) > 100, alive=alive):
         problems.append(f'no {probe.topics.latency} messages within {START_TIMEOUT_S:g} s')
     probe.spin(WARMUP_S, alive=alive)
+    scheduling = {name: scheduling_of(process.pid) for name, process in processes.items()}
     cpu = _Cpu(processes)
     cpu.start()
     start = probe.clock.now().nanoseconds
@@ -368,7 +406,7 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
                         f'(stamp -> command, p50), it lacks CPU')
     return RunResult(label, (window[1] - window[0]) * 1e-9, latency,
                      _gaps(recording.raw, window), _gaps(recording.command, window), commands,
-                     len(frames_in), usage, stages, problems)
+                     len(frames_in), usage, stages, problems, scheduling)
 
 
 def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
@@ -385,13 +423,20 @@ def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
     return path
 
 
+def _label(chain: str, rate: float, samples_per_packet: int, realtime: int | None) -> str:
+    return (f'{chain} {rate:g} Hz x{samples_per_packet}'
+            + (f' SCHED_FIFO {realtime}' if realtime else ''))
+
+
 def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
-              domain_id: int | None = None, log_dir: Path | None = None) -> RunResult:
-    """The graph with the simulated VSeM (module docstring), measured for ``seconds``."""
+              domain_id: int | None = None, log_dir: Path | None = None,
+              realtime: int | None = None) -> RunResult:
+    """The graph with the simulated VSeM (module docstring), measured for ``seconds``;
+    ``realtime``: the control nodes' SCHED_FIFO priority (None: normal scheduling)."""
     domain_id = domain_id or bench_domain()
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='emg_ankle_bench_'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    label = f'graph {rate:g} Hz x{samples_per_packet}'
+    label = _label('graph', rate, samples_per_packet, realtime)
     graph_file = _bench_graph_file(log_dir / f'{label.replace(" ", "_")}.graph.yaml', rate,
                                    samples_per_packet)
     settings = {
@@ -404,6 +449,8 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
                '--log-dir', str(log_dir / label.replace(' ', '_'))]
     for key, value in settings.items():
         command += ['--set', f'{key}:={value}']
+    if realtime:
+        command += ['--realtime', str(realtime)]
     probe = Probe(domain_id, GRAPH_TOPICS)
     try:
         busy = probe.spin(1.5, until=lambda: bool(probe.nodes_on_domain()))
@@ -435,10 +482,12 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
 
 
 def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
-                   domain_id: int | None = None) -> RunResult:
-    """The four relay processes of :mod:`.relay`, measured like the graph."""
+                   domain_id: int | None = None, realtime: int | None = None) -> RunResult:
+    """The four relay processes of :mod:`.relay`, measured like the graph; ``realtime``: their
+    SCHED_FIFO priority (None: normal scheduling)."""
     domain_id = domain_id or bench_domain()
-    label = f'bare chain {rate:g} Hz x{samples_per_packet}'
+    label = _label('bare chain', rate, samples_per_packet, realtime)
+    scheduling = ['chrt', '--fifo', str(realtime)] if realtime else []
     lifetime = START_TIMEOUT_S + WARMUP_S + seconds + 20.0
     probe = Probe(domain_id, BARE_TOPICS)
     started: list[subprocess.Popen] = []
@@ -449,7 +498,7 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
         # downstream first, so the chain is connected when the source starts
         for stage in reversed(RELAY_STAGES):
             started.append(subprocess.Popen(
-                [sys.executable, '-m', relay.__name__, stage, '--prefix', RELAY_PREFIX,
+                scheduling + [sys.executable, '-m', relay.__name__, stage, '--prefix', RELAY_PREFIX,
                  '--rate', str(rate), '--samples-per-packet', str(samples_per_packet),
                  '--lifetime', str(lifetime)],
                 env=environment(domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -494,41 +543,65 @@ def _cpu(run: RunResult, names) -> float:
     return float(sum(run.cpu.get(name, np.nan) for name in names))
 
 
+#: The measured configurations of the live figures: figure prefix -> (run key of the graph,
+#: run key of the bare chain); the real-time pair only where this user may use SCHED_FIFO.
+COMPARISONS = {'live.x1': ('graph_1', 'bare_1'), 'live.x10': ('graph_10', 'bare_10'),
+               'live.x10_realtime': ('graph_10_realtime', 'bare_10_realtime')}
+
+
 def run(seconds: float = 60.0, scaling_seconds: float = 20.0, progress=print
         ) -> tuple[list[Figure], dict]:
     """All live runs, one after the other: graph and bare chain with 1 and 10 samples per packet
-    at 1 kHz, then the graph at 2 and 4 kHz (1 sample per packet) for the CPU scaling."""
-    plan = [(f'{kind}_{packet}', runner, seconds, 1000.0, packet)
+    at 1 kHz, both again with 10 under SCHED_FIFO :data:`REALTIME_PRIORITY` (if permitted), then
+    the graph at 2 and 4 kHz (1 sample per packet) for the CPU scaling."""
+    plan = [(f'{kind}_{packet}', runner, seconds, 1000.0, packet, None)
             for packet in (1, 10)
             for kind, runner in (('graph', run_graph), ('bare', run_bare_chain))]
-    plan += [(f'graph_{rate:g}', run_graph, scaling_seconds, rate, 1) for rate in (2000.0, 4000.0)]
+    refusal = realtime_refusal()
+    if refusal:
+        progress(f'live: the real-time runs are skipped: {refusal}')
+    else:
+        plan += [(f'{kind}_10_realtime', runner, seconds, 1000.0, 10, REALTIME_PRIORITY)
+                 for kind, runner in (('graph', run_graph), ('bare', run_bare_chain))]
+    plan += [(f'graph_{rate:g}', run_graph, scaling_seconds, rate, 1, None)
+             for rate in (2000.0, 4000.0)]
     runs = {}
-    for key, runner, duration, rate, packet in plan:
-        progress(f'live: {key}: {rate:g} Hz, {packet} sample(s) per message, {duration:g} s')
+    for key, runner, duration, rate, packet, realtime in plan:
+        scheduling = f', SCHED_FIFO {realtime}' if realtime else ''
+        progress(f'live: {key}: {rate:g} Hz, {packet} sample(s) per message{scheduling}, '
+                 f'{duration:g} s')
         started = time.monotonic()
-        runs[key] = runner(duration, rate, packet)
+        runs[key] = runner(duration, rate, packet, realtime=realtime)
         summary = runs[key].summary()
         progress(f'  latency {summary["latency_ms"]}, lost {summary["lost_emg_packets"]} / '
                  f'{summary["lost_commands"]}, commands - frames '
                  f'{summary["commands_without_frame"]}, {time.monotonic() - started:.0f} s')
         for problem in summary['problems']:
             progress(f'  problem: {problem}')
-    return figures_from_runs(runs), {key: run.summary() for key, run in runs.items()}
+    details = {key: run.summary() for key, run in runs.items()}
+    if refusal:
+        details['realtime_skipped'] = refusal
+    return figures_from_runs(runs), details
 
 
 def figures_from_runs(runs: dict[str, RunResult]) -> list[Figure]:
     """The live figures from the runs of :func:`run` (keys ``graph_1``, ``bare_1``,
-    ``graph_10``, ``bare_10``, ``graph_2000``, ``graph_4000``)."""
+    ``graph_10``, ``bare_10``, optionally ``graph_10_realtime`` and ``bare_10_realtime``,
+    ``graph_2000``, ``graph_4000``)."""
     figures = []
-    for packet in (1, 10):
-        graph, bare = runs[f'graph_{packet}'], runs[f'bare_{packet}']
-        name = f'live.x{packet}'
+    for name, (graph_key, bare_key) in COMPARISONS.items():
+        if graph_key not in runs:
+            continue
+        graph, bare = runs[graph_key], runs[bare_key]
+        packet = int(graph_key.split('_')[1])
+        scheduling = f', SCHED_FIFO {REALTIME_PRIORITY}' if 'realtime' in graph_key else ''
         figures += _latency_figures(
             name, graph, f'acquisition stamp -> bus.send() returned, 1 kHz, {packet} sample(s)'
-                         f'/message, {graph.seconds:.0f} s')
+                         f'/message{scheduling}, {graph.seconds:.0f} s')
         figures.append(Figure(f'{name}.bare_chain_latency_p99',
                               bare.summary()['latency_ms']['p99'], 'ms', None,
-                              '4 bare rclpy relay processes, same messages, executor, QoS'))
+                              f'4 bare rclpy relay processes, same messages, executor, QoS'
+                              f'{scheduling}'))
         figures.append(Figure(f'{name}.overhead_p99_graph_over_bare',
                               graph.summary()['latency_ms']['p99']
                               / bare.summary()['latency_ms']['p99'], 'ratio', '<= 1.5',
