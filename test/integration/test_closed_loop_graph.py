@@ -22,7 +22,8 @@ import pytest
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from emg_ankle_control.bench.live import HARDWARE, realtime_refusal, scheduling_of
+from emg_ankle_control.bench.live import (HARDWARE, graph_processes, realtime_refusal,
+                                          scheduling_of)
 from emg_ankle_control.topics import DRIVER_NODE, GRAPH_NODES
 from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG, without_sys_nice
 from vsem_harness import COUPLING
@@ -180,19 +181,14 @@ def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph,
             log_path.read_text()[-3000:]
         assert f'control nodes SCHED_FIFO {REALTIME_TEST_PRIORITY}' in log_path.read_text()
         assert ros_graph.spin_until(lambda: len(commands) > 50, 30.0), log_path.read_text()[-3000:]
-        processes = _graph_processes(ros_graph.domain_id)
-        scheduling = {}
-        for process in processes:
-            name = next((node for node in GRAPH_NODES + HARDWARE
-                         if node in ' '.join(process.cmdline()[:2])), None)
-            if name is not None:
-                scheduling[name] = scheduling_of(process.pid)
+        processes = graph_processes(script.pid)
+        scheduling = {name: scheduling_of(process.pid) for name, process in processes.items()}
         assert scheduling == {
             **{node: f'SCHED_FIFO {REALTIME_TEST_PRIORITY}' for node in GRAPH_NODES},
             **{node: 'SCHED_OTHER' for node in HARDWARE}}, scheduling
         # every thread of a control node (DDS's included) and the driver's relay child (the
         # node's other child is the shell of its log pipeline, which stays SCHED_OTHER)
-        driver = next(p for p in processes if DRIVER_NODE in ' '.join(p.cmdline()[:2]))
+        driver = processes[DRIVER_NODE]
         relay = [child for child in driver.children()
                  if 'multiprocessing.spawn' in ' '.join(child.cmdline())]
         assert len(relay) == 1, driver.children()

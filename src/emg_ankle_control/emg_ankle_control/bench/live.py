@@ -40,6 +40,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import psutil
@@ -250,7 +251,7 @@ class _Cpu:
         return {name: 100.0 * (end[name] - self._start[name]) / wall for name in end}
 
 
-def _graph_processes(root_pid: int) -> dict[str, psutil.Process]:
+def graph_processes(root_pid: int) -> dict[str, psutil.Process]:
     """The node processes started by start_graph.sh (``root_pid``), by node name."""
     found = {}
     for child in psutil.Process(root_pid).children(recursive=True):
@@ -273,7 +274,7 @@ def _stop_process_tree(process: subprocess.Popen, children: dict[str, psutil.Pro
     processes were never looked up, or a node started after they were).
     """
     if not children and process.poll() is None:
-        children = _graph_processes(process.pid)
+        children = graph_processes(process.pid)
     if process.poll() is None:
         process.send_signal(signal.SIGINT)
     nodes = [p for name, p in children.items() if name != BUS_SERVER]
@@ -423,9 +424,13 @@ def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
     return path
 
 
+def _scheduling_text(realtime: int | None) -> str:
+    """', SCHED_FIFO <priority>' for a real-time run, '' for normal scheduling."""
+    return f', SCHED_FIFO {realtime}' if realtime else ''
+
+
 def _label(chain: str, rate: float, samples_per_packet: int, realtime: int | None) -> str:
-    return (f'{chain} {rate:g} Hz x{samples_per_packet}'
-            + (f' SCHED_FIFO {realtime}' if realtime else ''))
+    return f'{chain} {rate:g} Hz x{samples_per_packet}{_scheduling_text(realtime)}'
 
 
 def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
@@ -466,7 +471,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
                             until=lambda: 'graph up' in Path(output.name).read_text())
             if not up:
                 raise RuntimeError(f'the graph did not come up: {Path(output.name).read_text()[-2000:]}')
-            processes = _graph_processes(process.pid)
+            processes = graph_processes(process.pid)
             result = _measure(probe, label, seconds, processes,
                               alive=lambda: process.poll() is None, rate=rate,
                               samples_per_packet=samples_per_packet)
@@ -543,10 +548,24 @@ def _cpu(run: RunResult, names) -> float:
     return float(sum(run.cpu.get(name, np.nan) for name in names))
 
 
-#: The measured configurations of the live figures: figure prefix -> (run key of the graph,
-#: run key of the bare chain); the real-time pair only where this user may use SCHED_FIFO.
-COMPARISONS = {'live.x1': ('graph_1', 'bare_1'), 'live.x10': ('graph_10', 'bare_10'),
-               'live.x10_realtime': ('graph_10_realtime', 'bare_10_realtime')}
+class Comparison(NamedTuple):
+    """A graph run and the bare-chain run it is measured against (run keys of :func:`run`), at
+    1 kHz with ``samples_per_packet``; ``realtime``: their SCHED_FIFO priority (None: normal)."""
+
+    graph: str
+    bare: str
+    samples_per_packet: int
+    realtime: int | None
+
+
+#: The measured configurations of the live figures, by figure prefix; the real-time pair runs only
+#: where this user may use SCHED_FIFO.
+COMPARISONS = {
+    'live.x1': Comparison('graph_1', 'bare_1', 1, None),
+    'live.x10': Comparison('graph_10', 'bare_10', 10, None),
+    'live.x10_realtime': Comparison('graph_10_realtime', 'bare_10_realtime', 10,
+                                    REALTIME_PRIORITY),
+}
 
 
 def run(seconds: float = 60.0, scaling_seconds: float = 20.0, progress=print
@@ -554,22 +573,18 @@ def run(seconds: float = 60.0, scaling_seconds: float = 20.0, progress=print
     """All live runs, one after the other: graph and bare chain with 1 and 10 samples per packet
     at 1 kHz, both again with 10 under SCHED_FIFO :data:`REALTIME_PRIORITY` (if permitted), then
     the graph at 2 and 4 kHz (1 sample per packet) for the CPU scaling."""
-    plan = [(f'{kind}_{packet}', runner, seconds, 1000.0, packet, None)
-            for packet in (1, 10)
-            for kind, runner in (('graph', run_graph), ('bare', run_bare_chain))]
     refusal = realtime_refusal()
     if refusal:
         progress(f'live: the real-time runs are skipped: {refusal}')
-    else:
-        plan += [(f'{kind}_10_realtime', runner, seconds, 1000.0, 10, REALTIME_PRIORITY)
-                 for kind, runner in (('graph', run_graph), ('bare', run_bare_chain))]
+    plan = [(key, runner, seconds, 1000.0, comparison.samples_per_packet, comparison.realtime)
+            for comparison in COMPARISONS.values() if not (comparison.realtime and refusal)
+            for key, runner in ((comparison.graph, run_graph), (comparison.bare, run_bare_chain))]
     plan += [(f'graph_{rate:g}', run_graph, scaling_seconds, rate, 1, None)
              for rate in (2000.0, 4000.0)]
     runs = {}
     for key, runner, duration, rate, packet, realtime in plan:
-        scheduling = f', SCHED_FIFO {realtime}' if realtime else ''
-        progress(f'live: {key}: {rate:g} Hz, {packet} sample(s) per message{scheduling}, '
-                 f'{duration:g} s')
+        progress(f'live: {key}: {rate:g} Hz, {packet} sample(s) per message'
+                 f'{_scheduling_text(realtime)}, {duration:g} s')
         started = time.monotonic()
         runs[key] = runner(duration, rate, packet, realtime=realtime)
         summary = runs[key].summary()
@@ -589,12 +604,12 @@ def figures_from_runs(runs: dict[str, RunResult]) -> list[Figure]:
     ``graph_10``, ``bare_10``, optionally ``graph_10_realtime`` and ``bare_10_realtime``,
     ``graph_2000``, ``graph_4000``)."""
     figures = []
-    for name, (graph_key, bare_key) in COMPARISONS.items():
-        if graph_key not in runs:
+    for name, comparison in COMPARISONS.items():
+        if comparison.graph not in runs:
             continue
-        graph, bare = runs[graph_key], runs[bare_key]
-        packet = int(graph_key.split('_')[1])
-        scheduling = f', SCHED_FIFO {REALTIME_PRIORITY}' if 'realtime' in graph_key else ''
+        graph, bare = runs[comparison.graph], runs[comparison.bare]
+        packet = comparison.samples_per_packet
+        scheduling = _scheduling_text(comparison.realtime)
         figures += _latency_figures(
             name, graph, f'acquisition stamp -> bus.send() returned, 1 kHz, {packet} sample(s)'
                          f'/message{scheduling}, {graph.seconds:.0f} s')
