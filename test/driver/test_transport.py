@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import signal
+import socket
+import struct
 import subprocess
 import time
 
@@ -69,6 +71,29 @@ def test_killed_server_is_a_can_operation_error(server):
             bus.send(can.Message(arbitration_id=0x020, data=[0, 0, 0], is_extended_id=False))
             time.sleep(0.01)
     bus.shutdown()
+
+
+def test_a_client_that_vanishes_is_no_traceback_and_the_bus_goes_on(server):
+    """Clients whose connection is reset (as when a process is killed, or stops while the server
+    relays to it) leave the server serving the others, and its stderr without a traceback."""
+    process, url = server
+    for _ in range(3):
+        vanishing = open_bus('remote', url)
+        vanishing.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack('ii', 1, 0))
+        vanishing.socket.close()   # with linger 0: a reset, no websocket close
+    sender, receiver = open_bus('remote', url), open_bus('remote', url)
+    try:
+        sender.send(can.Message(arbitration_id=0x110, data=[7], is_extended_id=False))
+        message = receiver.recv(5.0)
+        assert message is not None and list(message.data) == [7]
+    finally:
+        sender.shutdown()
+        receiver.shutdown()
+    time.sleep(0.5)   # the reset connections' threads end
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=10)
+    assert process.returncode == 0, err
+    assert 'Traceback' not in err and 'Exception occurred' not in err, err
 
 
 def test_server_refuses_a_non_loopback_address(capsys):

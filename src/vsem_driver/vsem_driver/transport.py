@@ -149,14 +149,47 @@ class BusReader:
             self._thread.join(timeout)
 
 
+#: What python-can-remote raises in a connection's threads when the client has gone away without
+#: closing its websocket (killed, reset, or stopping while the server relays to it).
+CLIENT_GONE_ERRORS = (OSError, WebsocketClosed)
+
+
+class LoopbackServer(RemoteServer):
+    """python-can-remote's server; a client whose connection breaks is a log line.
+
+    When a client goes away, python-can-remote's close handshake raises in the connection's
+    thread, and ``socketserver`` would print that as a traceback. The client is gone, which its
+    peers see as the bus going quiet; it is not a fault of the server. Any other error in a
+    connection's thread is still printed with its traceback. (Its relay thread, which sends the
+    bus's frames to the client, fails the same way: :func:`server_main` handles that one.)
+    """
+
+    def handle_error(self, request, client_address):
+        error = sys.exc_info()[1]
+        if isinstance(error, CLIENT_GONE_ERRORS):
+            logger.info('client %s:%s left: %s', *client_address[:2], error)
+            return
+        super().handle_error(request, client_address)
+
+
+def _client_gone_in_thread(args: threading.ExceptHookArgs) -> None:
+    """``threading.excepthook`` of the server process: a thread that relays frames to a client
+    that has gone ends with a log line; any other error keeps its traceback."""
+    if isinstance(args.exc_value, CLIENT_GONE_ERRORS):
+        name = args.thread.name if args.thread is not None else 'a thread'
+        logger.info('%s: client left: %s', name, args.exc_value)
+        return
+    threading.__excepthook__(args)
+
+
 def make_server(port: int = 0, host: str = LOOPBACK_HOST,
-                channel: str = LOOPBACK_CHANNEL) -> RemoteServer:
+                channel: str = LOOPBACK_CHANNEL) -> LoopbackServer:
     """A python-can-remote server on ``host:port`` (loopback only) sharing a virtual channel."""
     _check_loopback(host, 'loopback server')
     if not 0 <= port <= 65535:
         raise TransportError(f'loopback server: port {port} is outside [0, 65535]')
     try:
-        return RemoteServer(host, port, interface='virtual', channel=channel)
+        return LoopbackServer(host, port, interface='virtual', channel=channel)
     except OSError as error:
         raise TransportError(f'loopback server: cannot listen on {host}:{port}: '
                              f'{error.strerror}') from None
@@ -193,6 +226,7 @@ def server_main(argv: list[str] | None = None) -> int:
             raise
         print(f'error: {error}', file=sys.stderr)
         return 2
+    threading.excepthook = _client_gone_in_thread
     host, port = server.server_address[:2]
     print(f'listening on ws://{host}:{port}/', flush=True)
     timer = None
