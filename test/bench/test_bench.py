@@ -159,6 +159,27 @@ def test_loopback_transport_benchmark_prints_its_figures():
 
 
 @pytest.mark.timeout(120)
+@pytest.mark.parametrize('travel_fraction', [0.0, 0.2, 0.45])
+def test_every_command_and_its_frame_fall_in_the_same_window(travel_fraction):
+    """Commands on a 10 ms packet grid, each frame placed one latency message's travel after its
+    command's stamp: whatever the phase of each edge of the measured window against the grid,
+    the window holds every command stamped in [start, end) and exactly their frames."""
+    period_ns = 10e6
+    stamps = [int(3e9 + k * period_ns) for k in range(200)]
+    commands = [(k, stamp, stamp + 2_000_000) for k, stamp in enumerate(stamps)]
+    latency_s = 0.0015
+    latency = [(latency_s, stamp + latency_s * 1e9 + travel_fraction * period_ns)
+               for stamp in stamps]
+    phases = range(0, int(period_ns), 500_000)
+    for start_phase in phases:
+        for end_phase in phases:
+            start, end = stamps[20] + start_phase, stamps[150] + end_phase
+            window = live._packet_window(commands, start, end, period_ns)
+            n_commands, frames = live._commands_and_frames(commands, latency, window)
+            stamped = sum(1 for stamp in stamps if start <= stamp < end)
+            assert n_commands == len(frames) == stamped, (start_phase, end_phase, window)
+
+
 def test_realtime_bare_chain_runs_under_sched_fifo():
     refusal = live.realtime_refusal()
     if refusal:

@@ -30,6 +30,7 @@ SIGKILL by process id) at the end of the window.
 """
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import resource
@@ -342,6 +343,33 @@ class RunResult:
                 'problems': self.problems}
 
 
+def _packet_window(command_rows: list, start: int, end: int,
+                   period_ns: float) -> tuple[float, float]:
+    """The stamp window [start, end) (ns) with each edge moved to half a packet period before
+    the first command stamped at or after it.
+
+    A frame is placed at receipt - latency = its command's stamp + the travel of the latency
+    message (well under half a period), so with the edges between the packet stamps a command
+    and its frame are always on the same side of each edge.
+    """
+    stamps = sorted(stamp for _, stamp, _ in command_rows)
+
+    def edge(t: int) -> float:
+        first_after = bisect.bisect_left(stamps, t)
+        return stamps[first_after] - period_ns / 2 if first_after < len(stamps) else float(t)
+    return edge(start), edge(end)
+
+
+def _commands_and_frames(command_rows: list, latency_rows: list,
+                         window: tuple[float, float]) -> tuple[int, list]:
+    """The number of commands stamped in ``window``, and the (latency s, receipt ns) of the
+    frames placed in it (at receipt - latency)."""
+    commands = sum(1 for _, stamp, _ in command_rows if window[0] <= stamp < window[1])
+    frames = [(value, receipt) for value, receipt in latency_rows
+              if window[0] <= receipt - value * 1e9 < window[1]]
+    return commands, frames
+
+
 def _gaps(rows: list, window: tuple[int, int]) -> int:
     """Sequence numbers missing between the first and last row stamped within ``window``."""
     sequences = sorted({seq for seq, stamp, _ in rows if window[0] <= stamp < window[1]})
@@ -382,14 +410,9 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
                       until=lambda: recording.command and recording.command[-1][1] >= end):
         problems.append(f'no command stamped after the window within {CATCH_UP_TIMEOUT_S:g} s')
     probe.spin(DRAIN_S, alive=alive)
-    # Stamp window on the packet grid; a frame belongs to it when stamp = receipt - latency
-    # (slightly after the stamp: the latency message travels after the frame is written).
     period_ns = packet_period * 1e9
-    window = (start, end)
-    commands = sum(1 for _, stamp, _ in recording.command if window[0] <= stamp < window[1])
-    frames_in = [(value, receipt) for value, receipt in recording.latency
-                 if window[0] - 0.1 * period_ns <= receipt - value * 1e9 < window[1]
-                 - 0.1 * period_ns]
+    window = _packet_window(recording.command, start, end, period_ns)
+    commands, frames_in = _commands_and_frames(recording.command, recording.latency, window)
     latency = np.array([value for value, _ in frames_in])
     stages = {}
     for name, rows in (('stamp_to_raw_at_probe', recording.raw),
