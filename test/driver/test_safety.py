@@ -470,6 +470,33 @@ def test_motor_reported_off_once_the_device_confirmed_it_on_latches_at_once():
     assert_safe(supervisor.on_device_status(t_off, False, 0), interface.FAULT_MOTOR_OFF)
 
 
+def test_status_frames_from_before_the_device_read_the_disable_do_not_latch_after_a_stall():
+    """The driver's frame reader stalls, the driver rides it through (its safe state sends the
+    device a disable) and resumes on the backlog's fresh frames; the backlog then brings the
+    status frames the device sent before it read the disable ("on"), and the next one reports
+    the disable ("off"), both after the resume's enable. Neither is the device switching its
+    motor off: no fault, and the "on" after the enable confirms the motor (a 5-minute
+    `start_graph.sh --sim` run latched FAULT_MOTOR_OFF 8 ms after such a resume)."""
+    supervisor = enabled_supervisor()
+    assert _drive(supervisor, 0.0, 0.1, motor_on=True).enable
+    t_stall = 0.1 + LIMITS.state_timeout + 0.005   # no device frame since 0.09
+    supervisor.on_command(t_stall - 0.01, 5.0)
+    output = supervisor.tick(t_stall)
+    assert output.safe_state and not output.faults and 'riding through' in output.stall
+    t = t_stall + 0.01   # the backlog: fresh state frames, then the command resumes
+    supervisor.on_device_heartbeat(t)
+    supervisor.on_device_state(t, 0.0, 0.0)
+    assert supervisor.on_command(t, 5.0).enable
+    assert supervisor.on_device_status(t + 0.001, True, 0).enable    # sent before the disable
+    output = supervisor.on_device_status(t + 0.008, False, 0)        # the disable, read
+    assert output.enable and not output.faults, output.text
+    output = _drive(supervisor, t + 0.01, t + 0.1, motor_on=True)    # the enable, read
+    assert output.enable and not output.faults
+    # confirmed on: the device switching its motor off now latches at once
+    feed_device(supervisor, t + 0.1)
+    assert_safe(supervisor.on_device_status(t + 0.1, False, 0), interface.FAULT_MOTOR_OFF)
+
+
 def test_enable_while_active_changes_nothing():
     """A second enable (the console's arm while the driver is active) keeps the motor enabled
     and the torque where it is. Re-arming switched the motor off for a command period, and the

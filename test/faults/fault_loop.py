@@ -149,11 +149,16 @@ class ClosedLoop:
                  for name, s in sorted(last.items())]
         return self.vsem.evidence(since) + '\n--- last /diagnostics\n' + '\n'.join(lines)
 
-    def host_stalls(self, start: float, end: float) -> str:
-        """The longest gaps between host frames in [start, end] (a stalled driver process)."""
+    def host_gaps(self, start: float, end: float) -> list[float]:
+        """The gaps between host frames in [start, end], longest first (s): a stalled driver
+        process."""
         times = [t for t, f in self.vsem.recorder.decoded(start)
                  if t <= end and isinstance(f, proto.HOST_FRAMES)]
-        gaps = sorted((b - a for a, b in zip(times, times[1:])), reverse=True)[:3]
+        return sorted((b - a for a, b in zip(times, times[1:])), reverse=True)
+
+    def host_stalls(self, start: float, end: float) -> str:
+        """The three longest gaps between host frames in [start, end], as text."""
+        gaps = self.host_gaps(start, end)[:3]
         return f'longest gaps between host frames: {[round(1e3 * g) for g in gaps]} ms'
 
     def last_command_frame(self, t_safe: float) -> float:

@@ -9,6 +9,8 @@ parameters must be refused without disturbing the loop at all.
 """
 from __future__ import annotations
 
+import os
+import signal
 import time
 from typing import Callable
 
@@ -169,6 +171,40 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
     latched = [s.driver_fault_bits for t, s in vsem.states if t >= t_inject
                and s.driver_fault_bits]
     assert not latched, [interface.describe_faults(bits) for bits in latched[:3]]
+    loop.assert_frames_within_limits()
+
+
+PAUSE_S = 0.15   # s the driver process is paused: past state_timeout (0.1 s), inside the
+#                 device's host-heartbeat timeout (0.2 s) and the command watchdog (0.2 s)
+
+
+def test_driver_paused_rides_through_and_resumes_by_itself(shared_loop, repeat):
+    """The driver's process is paused (SIGSTOP) for longer than ``state_timeout``, as a busy
+    machine can do: when it goes on, its frame reader delivers the frames the device sent
+    meanwhile (status frames reporting the motor on, some sent before the device read the stall's
+    disable, then the disable's "off"). Nothing is wrong with the device: the loop runs again by
+    itself, with no latched fault (a 5-minute `start_graph.sh --sim` run latched FAULT_MOTOR_OFF
+    on such a backlog)."""
+    loop, vsem = shared_loop, shared_loop.vsem
+    driver = loop.graph.processes['vsem_driver_node']
+    _wait_no_stall_in_window(loop)
+    assert vsem.spin_until(lambda: loop.running_since(time.monotonic() - 0.2), 15.0)
+    t_pause = time.monotonic()
+    os.kill(driver.pid, signal.SIGSTOP)
+    try:
+        time.sleep(PAUSE_S)
+    finally:
+        os.kill(driver.pid, signal.SIGCONT)
+    t_resume = time.monotonic()
+    vsem.spin(0.5)
+    # the pause shows on the bus: no host frame for about PAUSE_S
+    assert loop.host_gaps(t_pause - 0.05, t_resume + 0.05)[0] >= PAUSE_S - 0.01, \
+        loop.host_stalls(t_pause - 0.05, t_resume + 0.05)
+    # back by itself: no set_enabled from here
+    assert vsem.spin_until(lambda: loop.running_since(t_resume), 15.0), loop.evidence(t_pause)
+    latched = [interface.describe_faults(s.driver_fault_bits) for t, s in vsem.states
+               if t >= t_pause and s.driver_fault_bits]
+    assert not latched, (latched[:3], loop.evidence(t_pause))
     loop.assert_frames_within_limits()
 
 

@@ -256,6 +256,9 @@ class SafetySupervisor:
         self._command_t: float | None = None
         self._active_t: float | None = None
         self._motor_confirmed = False   # a status frame has reported the motor on since then
+        # the driver switched the motor off and no status frame has reported it off since: an
+        # "on" until then may have left the device before it read the disable
+        self._off_unreported = False
         self._heartbeat_t: float | None = None
         self._state_t: float | None = None
         self._angle: float | None = None
@@ -292,7 +295,14 @@ class SafetySupervisor:
         while self._stall_onsets and t - self._stall_onsets[0] > self.limits.ride_through_window:
             self._stall_onsets.popleft()
 
+    def _switch_off(self) -> None:
+        """Before a change of mode to the safe state: from ``ACTIVE`` the motor is switched off
+        (the output's enable goes false, the session sends the device a disable)."""
+        if self.mode is Mode.ACTIVE:
+            self._off_unreported = True
+
     def _latch(self, bit: int, text: str) -> None:
+        self._switch_off()
         if not self._faults & bit:
             self._faults |= bit
             self._text = text
@@ -365,6 +375,7 @@ class SafetySupervisor:
                              f'(ride_through_count = {limits.ride_through_count}), latched')
             return
         self._stall_onsets.append(t)
+        self._switch_off()
         self.mode = Mode.STALLED
         self._sent_torque = 0.0
         self._stall = (bit, f'riding through: {text} (stall {count} of '
@@ -460,16 +471,19 @@ class SafetySupervisor:
         """A status frame: device motor enabled, device fault bits (``description``: names),
         the device's host-heartbeat timeout.
 
-        The motor reported off while ``ACTIVE`` is ``FAULT_MOTOR_OFF``: the device switched it
-        off by itself (or never enabled it), so the commands would move nothing while the driver
+        The motor reported off while ``ACTIVE`` is ``FAULT_MOTOR_OFF``: the device switched it off
+        by itself (or never enabled it), so the commands would move nothing while the driver
         believes they do. Until a status frame has reported the motor on after the enable, an off
         is taken as a frame sent before the device read the enable (the frame reader can lag the
-        bus), for at most ``motor_enable_timeout``. An off with the device's host-heartbeat
-        timeout is a stall between the driver and the device (the device missed the host's
-        frames for its timeout): ridden through like a stream stall (safe state; once a status
-        frame no longer reports the timeout, the next command enables the motor again, a
-        heartbeat first, and the torque ramps from zero), within the ``ride_through_count``
-        budget and ``ride_through_max_stall``; any other off latches.
+        bus), for at most ``motor_enable_timeout``. An "on" confirms the motor only once a status
+        frame has reported the driver's last switch-off (a stall ridden through, a latch, a
+        disable): before that it may have left the device before the device read the disable, and
+        the "off" after it is then the disable, not the device. An off with the device's
+        host-heartbeat timeout is a stall between the driver and the device (the device missed the
+        host's frames for its timeout): ridden through like a stream stall (safe state; once a
+        status frame no longer reports the timeout, the next command enables the motor again, a
+        heartbeat first, and the torque ramps from zero), within the ``ride_through_count`` budget
+        and ``ride_through_max_stall``; any other off latches.
         """
         self._device_fault_bits = fault_bits
         self._device_fault_text = description or f'0x{fault_bits:04X}'
@@ -477,7 +491,7 @@ class SafetySupervisor:
         if fault_bits:
             self._latch(FAULT_DEVICE, f'device reports faults 0x{fault_bits:04X} '
                                       f'({self._device_fault_text})')
-        elif enabled and self.mode is Mode.ACTIVE:
+        elif enabled and self.mode is Mode.ACTIVE and not self._off_unreported:
             self._motor_confirmed = True
         elif (not enabled and self.mode is Mode.ACTIVE and (
                 self._motor_confirmed or t - self._active_t > self.limits.motor_enable_timeout)):
@@ -490,6 +504,8 @@ class SafetySupervisor:
                 self._begin_stall(t, FAULT_MOTOR_OFF, text)
             else:
                 self._latch(FAULT_MOTOR_OFF, text)
+        if not enabled:
+            self._off_unreported = False
         return self.tick(t)
 
     def on_device_heartbeat(self, t: float) -> TorqueOutput:
@@ -595,6 +611,7 @@ class SafetySupervisor:
 
     def request_disable(self, t: float) -> TorqueOutput:
         """Disable request: the safe state without a fault (mode ``DISABLED``)."""
+        self._switch_off()
         self.mode = Mode.DISABLED
         self._stall = None
         self._sent_torque = 0.0
