@@ -131,21 +131,13 @@ start() {
 }
 
 STOPPING=0
-stop_all() {
-  STOPPING=1
+# wait_stopped NAME...: until each has exited; SIGKILL past the 15 s deadline of stop_all
+wait_stopped() {
   local name pid
-  # reverse start order: the driver sees its command stop last, so it ends in the safe state
-  # The nodes take SIGINT (rclpy installs its handler); the loopback CAN server is plain Python,
-  # and a background job of a non-interactive shell starts with SIGINT ignored: it gets SIGTERM.
-  for (( i=${#ORDER[@]}-1; i>=0; i-- )); do
-    name=${ORDER[$i]}; pid=${PIDS[$name]}
-    if [ "$name" = can_bus ]; then kill -TERM "$pid" 2>/dev/null; else kill -INT "$pid" 2>/dev/null; fi
-  done
-  local deadline=$((SECONDS + 15))
-  for name in "${ORDER[@]}"; do
+  for name in "$@"; do
     pid=${PIDS[$name]}
     while kill -0 "$pid" 2>/dev/null; do
-      if [ $SECONDS -ge $deadline ]; then
+      if [ $SECONDS -ge $STOP_DEADLINE ]; then
         echo "start_graph.sh: $name did not stop within 15 s: killed" >&2
         kill -KILL "$pid" 2>/dev/null
         break
@@ -154,6 +146,26 @@ stop_all() {
     done
     wait "$pid" 2>/dev/null
   done
+}
+stop_all() {
+  STOPPING=1
+  STOP_DEADLINE=$((SECONDS + 15))
+  local name signalled=()
+  # reverse start order: the driver sees its command stop last, so it ends in the safe state,
+  # and the simulated hardware (simulator, then bus) stops only once every node that uses it
+  # has, so that the driver's disable reaches the device and nobody loses the bus.
+  # The nodes take SIGINT (rclpy installs its handler); the loopback CAN server is plain Python,
+  # and a background job of a non-interactive shell starts with SIGINT ignored: it gets SIGTERM.
+  for (( i=${#ORDER[@]}-1; i>=0; i-- )); do
+    name=${ORDER[$i]}
+    case "$name" in
+      vsem_sim_node|can_bus) wait_stopped "${signalled[@]}"; signalled=() ;;
+    esac
+    if [ "$name" = can_bus ]; then kill -TERM "${PIDS[$name]}" 2>/dev/null
+    else kill -INT "${PIDS[$name]}" 2>/dev/null; fi
+    signalled+=("$name")
+  done
+  wait_stopped "${signalled[@]}"
 }
 trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
 

@@ -95,7 +95,12 @@ def _graph_processes(domain_id: int) -> list[psutil.Process]:
     return found
 
 
-def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path):
+@pytest.mark.parametrize('stop', ['ctrl_c', 'sigterm'])
+def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
+    """Up, running, then stopped as a user does: Ctrl-C in the terminal (SIGINT to the whole
+    process group) or SIGTERM to the script alone (``kill``, a service manager). Every process
+    ends, none with a traceback, and the simulated hardware outlives the nodes that use it: the
+    simulator never loses its bus."""
     commands, states = [], []
     probe = ros_graph.node()
     probe.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append, PROBE_QOS)
@@ -126,7 +131,10 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path):
         assert ros_graph.spin_until(running, 30.0), \
             (tmp_path / 'start_graph.log').read_text()[-3000:]
         assert len(_graph_processes(ros_graph.domain_id)) == 6
-        os.killpg(script.pid, signal.SIGINT)
+        if stop == 'ctrl_c':
+            os.killpg(script.pid, signal.SIGINT)
+        else:
+            script.send_signal(signal.SIGTERM)
         assert script.wait(timeout=30) == 0
     finally:
         if script.poll() is None:
@@ -137,6 +145,7 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path):
     assert _graph_processes(ros_graph.domain_id) == [], 'processes left behind'
     output = (tmp_path / 'start_graph.log').read_text()
     assert 'Traceback' not in output, output[-3000:]
+    assert 'CAN bus lost' not in output, output[-3000:]
 
 
 def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
