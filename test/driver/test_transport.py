@@ -96,6 +96,24 @@ def test_a_client_that_vanishes_is_no_traceback_and_the_bus_goes_on(server):
     assert 'Traceback' not in err and 'Exception occurred' not in err, err
 
 
+def test_server_stops_on_sigint_when_started_with_it_ignored():
+    """A background job of a non-interactive shell (or a process under nohup) starts with SIGINT
+    ignored, and so does every child it starts: Ctrl-C still stops the server, with status 0."""
+    process = subprocess.Popen([str(executable('vsem_driver', 'can_loopback_server')),
+                                '--port', '0', '--lifetime', '60'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        line = process.stdout.readline()
+        assert line.startswith('listening on ws://127.0.0.1:'), line + process.stderr.read()
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=10)
+        assert process.returncode == 0 and 'Traceback' not in err, err
+    finally:
+        process.kill()
+        process.wait(5)
+
+
 def test_server_refuses_a_non_loopback_address(capsys):
     assert server_main(['--port', '0', '--host', '0.0.0.0']) == 2
     err = capsys.readouterr().err

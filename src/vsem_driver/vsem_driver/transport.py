@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import signal
 import sys
 import threading
 from typing import Callable
@@ -227,17 +228,21 @@ def server_main(argv: list[str] | None = None) -> int:
         print(f'error: {error}', file=sys.stderr)
         return 2
     threading.excepthook = _client_gone_in_thread
+    # Ctrl-C stops the server even when it was started with SIGINT ignored (as a background job
+    # of a non-interactive shell, or under nohup, and its children): Python then installs no
+    # KeyboardInterrupt handler of its own
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     host, port = server.server_address[:2]
-    print(f'listening on ws://{host}:{port}/', flush=True)
     timer = None
-    if args.lifetime is not None:
-        def end_of_lifetime():
-            print(f'lifetime of {args.lifetime:g} s reached: stopping', flush=True)
-            server.shutdown()
-        timer = threading.Timer(args.lifetime, end_of_lifetime)
-        timer.daemon = True
-        timer.start()
-    try:
+    try:   # a Ctrl-C from here on, even before serving, is a stop
+        print(f'listening on ws://{host}:{port}/', flush=True)
+        if args.lifetime is not None:
+            def end_of_lifetime():
+                print(f'lifetime of {args.lifetime:g} s reached: stopping', flush=True)
+                server.shutdown()
+            timer = threading.Timer(args.lifetime, end_of_lifetime)
+            timer.daemon = True
+            timer.start()
         server.serve_forever(poll_interval=0.1)
     except KeyboardInterrupt:
         pass
