@@ -1,6 +1,7 @@
 """Tests of vsem_driver.transport: the loopback bus server and its clients (real processes)."""
 from __future__ import annotations
 
+import contextlib
 import signal
 import socket
 import struct
@@ -14,12 +15,14 @@ from rosgraph import executable
 from vsem_driver.transport import BusReader, TransportError, open_bus, server_main
 
 
-@pytest.fixture
-def server():
-    """A can_loopback_server process on a free 127.0.0.1 port; yields (process, url)."""
+@contextlib.contextmanager
+def running_server(**popen_args):
+    """A can_loopback_server process on a free 127.0.0.1 port, once it listens; yields
+    (process, url) and kills it at the end."""
     process = subprocess.Popen([str(executable('vsem_driver', 'can_loopback_server')),
                                 '--port', '0', '--lifetime', '60'],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               **popen_args)
     try:
         line = process.stdout.readline()
         assert line.startswith('listening on ws://127.0.0.1:'), line + process.stderr.read()
@@ -27,6 +30,12 @@ def server():
     finally:
         process.kill()
         process.wait(5)
+
+
+@pytest.fixture
+def server():
+    with running_server() as process_and_url:
+        yield process_and_url
 
 
 def test_every_client_gets_every_other_clients_frames_in_order(server):
@@ -99,19 +108,11 @@ def test_a_client_that_vanishes_is_no_traceback_and_the_bus_goes_on(server):
 def test_server_stops_on_sigint_when_started_with_it_ignored():
     """A background job of a non-interactive shell (or a process under nohup) starts with SIGINT
     ignored, and so does every child it starts: Ctrl-C still stops the server, with status 0."""
-    process = subprocess.Popen([str(executable('vsem_driver', 'can_loopback_server')),
-                                '--port', '0', '--lifetime', '60'],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    try:
-        line = process.stdout.readline()
-        assert line.startswith('listening on ws://127.0.0.1:'), line + process.stderr.read()
+    with running_server(preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) as (
+            process, _):
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=10)
         assert process.returncode == 0 and 'Traceback' not in err, err
-    finally:
-        process.kill()
-        process.wait(5)
 
 
 def test_server_refuses_a_non_loopback_address(capsys):
