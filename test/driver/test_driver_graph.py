@@ -269,7 +269,11 @@ def test_corrupt_frames(vsem):
         isinstance(f, proto.FrameLengthError) for _, f in vsem.recorder.decoded()), 5)
     t_fault = min(t for t, f in vsem.recorder.decoded() if isinstance(f, proto.ProtocolError))
     assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_CAN)
-    assert 'malformed' in vsem.last_state().fault_text
+    assert vsem.last_state().fault_text.startswith('malformed frame')
+    vsem.spin(0.3)      # past state_timeout: corrupt state frames are no state frames either
+    state = vsem.last_state()
+    assert state.driver_fault_bits & interface.FAULT_STALE_STATE, state.driver_fault_bits
+    assert state.fault_text.startswith('malformed frame'), state.fault_text   # first out
 
 
 def test_device_fault_bits(vsem):

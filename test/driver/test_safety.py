@@ -529,6 +529,29 @@ def test_can_error_recovers_only_on_request():
     assert supervisor.request_enable(0.004)[0]
 
 
+def test_fault_text_names_the_first_fault_then_the_ones_that_followed():
+    """Corrupt state frames latch the CAN fault; the state timeout that follows 100 ms later
+    adds its bit, but the text still starts with the cause (first out), whenever it is read."""
+    supervisor = enabled_supervisor()
+    supervisor.on_command(0.001, 5.0)
+    output = supervisor.on_can_error(0.002, 'malformed frame: state frame one byte short')
+    assert output.text == 'malformed frame: state frame one byte short'
+    t = 0.002
+    while not output.faults & interface.FAULT_STALE_STATE:
+        t += TICK
+        supervisor.on_device_heartbeat(t)
+        output = supervisor.tick(t)
+        assert t < 1.0, 'the state timeout never latched'
+    assert output.faults == interface.FAULT_CAN | interface.FAULT_STALE_STATE
+    assert output.text.startswith('malformed frame: state frame one byte short; then no device '
+                                  'state frame for ')
+    supervisor.on_can_error(t + TICK, 'malformed frame: again')       # a latched bit: no text
+    assert supervisor.fault_text == output.text
+    feed_device(supervisor, t + 2 * TICK)
+    assert supervisor.request_enable(t + 2 * TICK)[0]
+    assert supervisor.fault_text == ''
+
+
 def test_failing_send_refuses_enable_until_a_frame_goes_out():
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)

@@ -5,6 +5,7 @@ import math
 from types import SimpleNamespace
 
 import pytest
+from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 
 from emg_ankle_control.cli import closed_loop as cli
 from emg_ankle_control.evaluation import closed_loop as analysis
@@ -34,3 +35,26 @@ def test_report_and_warning_say_the_rows_are_not_a_measurement():
     running = SimpleNamespace(name='standing_on_toes', safety=_safety(0.0), counts={})
     assert not [line for line in cli._safety_lines(running, None, 120.0)
                 if 'not a measurement' in line]
+
+
+def _message(kind, t: float, **fields):
+    message = kind(**fields)
+    message.header.stamp.sec, message.header.stamp.nanosec = int(t), round(t % 1 * 1e9)
+    return message
+
+
+def test_fault_texts_list_each_latch_once_with_the_faults_that_followed_its_cause():
+    can, stale = ProsthesisState.FAULT_CAN, ProsthesisState.FAULT_STALE_STATE
+    states = [_message(ProsthesisState, 1.0),
+              _message(ProsthesisState, 1.1, driver_fault_bits=can, safe_state=True,
+                       fault_text='malformed frame'),
+              _message(ProsthesisState, 1.2, driver_fault_bits=can | stale, safe_state=True,
+                       fault_text='malformed frame; then no device state frame for 101 ms'),
+              _message(ProsthesisState, 1.3),                     # cleared: enabled again
+              _message(ProsthesisState, 1.4, driver_fault_bits=stale, safe_state=True,
+                       fault_text='no device state frame for 120 ms')]
+    commands = [_message(AnkleTorque, t, torque=1.0) for t in (1.0, 1.5)]
+    summary = analysis.safety_summary({analysis.TOPIC_TORQUE_COMMAND: commands,
+                                       analysis.TOPIC_PROSTHESIS_STATE: states}, 0, 120.0)
+    assert summary.fault_texts == ['malformed frame; then no device state frame for 101 ms',
+                                   'no device state frame for 120 ms']

@@ -31,5 +31,6 @@ bool safe_state
 uint32 device_fault_bits
 # Latched driver faults, the FAULT_* bits above.
 uint32 driver_fault_bits
-# Human-readable reason of the latest fault, empty when none.
+# Human-readable reasons of the latched faults in the order they latched: the first names the
+# cause of the safe state, later ones follow as '; then ...'. Empty when none.
 string fault_text

@@ -198,7 +198,8 @@ class TorqueOutput:
     faults : int
         Latched ``FAULT_*`` bits.
     text : str
-        Reason of the latest fault, '' when none.
+        Reasons of the latched faults in the order they latched (the first is the cause of the
+        safe state, later ones follow as '; then ...'), '' when none.
     torque_frame : bool
         A torque frame with ``torque_to_send`` must go out now (a fresh command, or a new
         wall torque of the soft range of motion).
@@ -304,8 +305,9 @@ class SafetySupervisor:
     def _latch(self, bit: int, text: str) -> None:
         self._switch_off()
         if not self._faults & bit:
+            # first out: the fault that took the device to the safe state stays named first
+            self._text = f'{self._text}; then {text}' if self._faults else text
             self._faults |= bit
-            self._text = text
         self.mode = Mode.DISABLED
         self._sent_torque = 0.0
         self._stall = None

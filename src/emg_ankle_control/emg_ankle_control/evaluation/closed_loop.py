@@ -305,7 +305,10 @@ def safety_summary(messages: dict[str, list], stamp0_ns: int, max_torque: float
                       during if stamp <= last_command else after)
             target.setdefault(name, ns_age_s(stamp0_ns, stamp))
         if bits & ~seen and state.fault_text and state.fault_text not in texts:
-            texts.append(state.fault_text)
+            if texts and state.fault_text.startswith(texts[-1] + '; then '):
+                texts[-1] = state.fault_text        # a later fault of the same latch
+            else:
+                texts.append(state.fault_text)
         seen = bits
     commanded = np.array([m.commanded_torque for m in messages[TOPIC_PROSTHESIS_STATE]])
     return SafetySummary(
