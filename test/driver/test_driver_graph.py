@@ -55,18 +55,31 @@ def enable_and_stream(vsem, torque_of_time, seconds: float = 0.4) -> float:
 
 
 def assert_safe_state_within_watchdog(vsem, t_fault: float, fault_bit: int) -> None:
+    """The fault's safe state is on the bus within one watchdog period of ``t_fault``, the
+    driver names the fault, and only zero torque follows.
+
+    The fault's safe state is the first after ``t_fault`` and after the motor's last enable
+    since it: a stall of the driver's own process that it rides through before it reads the
+    fault (docs/safety.md) puts a safe state first, and the loop then resumes on the commands
+    sent before the fault, enabling the motor again once, until it reads the fault.
+    """
     assert vsem.spin_until(lambda: vsem.first_safe_state_after(t_fault) is not None,
                            2 * WATCHDOG + 1.0), vsem.evidence(t_fault)
-    t_safe = vsem.first_safe_state_after(t_fault)
-    assert t_safe - t_fault <= WATCHDOG, f'safe state {1e3 * (t_safe - t_fault):.1f} ms after'
     # ...and the driver says why
     assert vsem.spin_until(
-        lambda: vsem.states and vsem.last_state().driver_fault_bits & fault_bit, 2.0)
+        lambda: vsem.states and vsem.last_state().driver_fault_bits & fault_bit, 2.0), \
+        vsem.evidence(t_fault)
     state = vsem.last_state()
     assert state.safe_state and state.fault_text
+    seen = vsem.states[-1][0]     # the latch's frames went out before this state: wait for them
+    assert vsem.spin_until(lambda: vsem.recorder.latest() >= seen, 2.0), vsem.evidence(t_fault)
+    enables = [t for t, f in vsem.recorder.of(proto.EnableCommand, t_fault) if f.enable]
+    assert len(enables) <= 1, vsem.evidence(t_fault)       # at most one ride-through resumed
+    t_safe = vsem.first_safe_state_after(max([t_fault, *enables]))
+    assert t_safe is not None, vsem.evidence(t_fault)
+    assert t_safe - t_fault <= WATCHDOG, f'safe state {1e3 * (t_safe - t_fault):.1f} ms after'
     # nothing but zero torque after the safe state
-    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
-    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_safe) if f.enable]
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe)), vsem.evidence(t_fault)
     assert_torque_frames_within_limits(vsem)
 
 
@@ -168,9 +181,32 @@ def test_invalid_command_is_never_sent(vsem, bad):
     vsem.stop_stream()
     t_fault = time.monotonic()
     vsem.publish_command(bad)
-    vsem.stream(lambda t: 5.0)
+    vsem.stream(lambda t: -5.0)     # the commands after the invalid one: never sent either
     assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_INVALID_COMMAND)
-    assert all(math.isfinite(f.torque) for _, f in vsem.torque_frames())
+    vsem.spin(0.2)
+    assert all(math.isfinite(f.torque) and f.torque >= 0.0 for _, f in vsem.torque_frames())
+
+
+def test_invalid_command_read_after_a_pause_of_the_driver(vsem):
+    """The driver's process pauses (SIGSTOP, longer than ``state_timeout``) while commands and
+    then an invalid one queue: on waking it may ride the stall through and resume on the
+    commands queued before the invalid one, then it latches on that one, and nothing of the
+    stream after it is ever sent."""
+    enable_and_stream(vsem, lambda t: 5.0, seconds=0.2)
+    driver = vsem.graph.processes['vsem_driver_node']
+    os.kill(driver.pid, signal.SIGSTOP)
+    try:
+        vsem.spin(0.05)                 # commands queue while the driver sleeps
+        vsem.stop_stream()
+        t_fault = time.monotonic()
+        vsem.publish_command(math.nan)
+        vsem.stream(lambda t: -5.0)
+        vsem.spin(0.1)
+    finally:
+        os.kill(driver.pid, signal.SIGCONT)
+    assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_INVALID_COMMAND)
+    vsem.spin(0.2)
+    assert all(math.isfinite(f.torque) and f.torque >= 0.0 for _, f in vsem.torque_frames())
 
 
 def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
