@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from vsem_driver.interface import NS_PER_S, ns_to_stamp
 
 from emg_ankle_control.cli import closed_loop as cli
 from emg_ankle_control.evaluation import closed_loop as analysis
@@ -39,7 +40,7 @@ def test_report_and_warning_say_the_rows_are_not_a_measurement():
 
 def _message(kind, t: float, **fields):
     message = kind(**fields)
-    message.header.stamp.sec, message.header.stamp.nanosec = int(t), round(t % 1 * 1e9)
+    message.header.stamp = ns_to_stamp(round(t * NS_PER_S))
     return message
 
 

@@ -149,6 +149,9 @@ FAULT_NAMES = {FAULT_WATCHDOG: 'watchdog', FAULT_INVALID_COMMAND: 'invalid_comma
                FAULT_RANGE_OF_MOTION: 'range_of_motion', FAULT_HEARTBEAT: 'heartbeat',
                FAULT_DEVICE: 'device', FAULT_CAN: 'can', FAULT_STALE_STATE: 'stale_state',
                FAULT_UNAUTHORISED: 'unauthorised', FAULT_MOTOR_OFF: 'motor_off'}
+#: In ``ProsthesisState.fault_text``: between a latched fault's text and the next one latched
+#: after it (first out: the cause of the safe state comes first)
+THEN_FAULT = '; then '
 
 
 def describe_faults(faults: int) -> str:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 from .interface import (FAULT_CAN, FAULT_DEVICE, FAULT_HEARTBEAT, FAULT_INVALID_COMMAND,
                         FAULT_MOTOR_OFF, FAULT_RANGE_OF_MOTION, FAULT_STALE_STATE,
-                        FAULT_UNAUTHORISED, FAULT_WATCHDOG, describe_faults)
+                        FAULT_UNAUTHORISED, FAULT_WATCHDOG, THEN_FAULT, describe_faults)
 from .parameter_fields import bounded, check_ranges
 
 
@@ -306,7 +306,7 @@ class SafetySupervisor:
         self._switch_off()
         if not self._faults & bit:
             # first out: the fault that took the device to the safe state stays named first
-            self._text = f'{self._text}; then {text}' if self._faults else text
+            self._text = f'{self._text}{THEN_FAULT}{text}' if self._faults else text
             self._faults |= bit
         self.mode = Mode.DISABLED
         self._sent_torque = 0.0

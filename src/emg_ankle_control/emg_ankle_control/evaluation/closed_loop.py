@@ -38,7 +38,7 @@ from emg_ankle_control.topics import (NS_PER_S, TOPIC_ACTIVATION, TOPIC_INTACT_G
                                       TOPIC_TORQUE_COMMAND, TOPIC_TYPES, ActivationPacketError,
                                       AnkleSeriesError, activation_arrays, ankle_series,
                                       sample_time_ns, stamp_to_ns)
-from vsem_driver.interface import describe_faults, ns_age_s
+from vsem_driver.interface import THEN_FAULT, describe_faults, ns_age_s
 
 from .errors import EvaluationError
 from .figures import draw_average, draw_repetition_comparison
@@ -305,7 +305,7 @@ def safety_summary(messages: dict[str, list], stamp0_ns: int, max_torque: float
                       during if stamp <= last_command else after)
             target.setdefault(name, ns_age_s(stamp0_ns, stamp))
         if bits & ~seen and state.fault_text and state.fault_text not in texts:
-            if texts and state.fault_text.startswith(texts[-1] + '; then '):
+            if texts and state.fault_text.startswith(texts[-1] + THEN_FAULT):
                 texts[-1] = state.fault_text        # a later fault of the same latch
             else:
                 texts.append(state.fault_text)
