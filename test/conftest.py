@@ -8,6 +8,7 @@ the real-process VSeM harness (loopback bus server, simulated VSeM, driver, fram
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from pathlib import Path
@@ -26,6 +27,23 @@ os.environ.setdefault('PYTHONUNBUFFERED', '1')
 
 from rosgraph import RosGraph, next_domain_id  # noqa: E402
 from vsem_harness import Vsem  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def collector_between_tests():
+    """Python's cyclic garbage collector runs between tests, not during them.
+
+    A test that records the bus keeps every frame (~2.5 kHz) as Python objects, and a full
+    collection over them held this process for 140-250 ms (measured with ``gc.callbacks`` in a
+    10 s loop test): long enough to starve the test's own command stream past the driver's
+    watchdog. Reference counting still frees everything without cycles during the test.
+    """
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.collect()
 
 
 @pytest.fixture
