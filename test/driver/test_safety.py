@@ -8,7 +8,7 @@ from emg_ankle_msgs.msg import ProsthesisState
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vsem_driver import interface, safety
+from vsem_driver import interface
 from vsem_driver.safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor
 
 LIMITS = SafetyLimits()
@@ -611,8 +611,8 @@ def test_disable_request_is_a_safe_state_without_fault():
     assert supervisor.on_command(0.003, 5.0).safe_state
 
 
-# Random event sequences: whatever happens, the torque sent is within limits, and the safe
-# state holds no later than one tick after any timeout.
+# Random event sequences: whatever happens, the torque sent is within limits and inside the
+# envelope of the range of motion, and the safe state holds no later than one tick after any timeout.
 events = st.lists(st.tuples(
     st.sampled_from(['command', 'state', 'heartbeat', 'status', 'can', 'enable', 'tick',
                      'intruder', 'unsigned']),
@@ -664,102 +664,13 @@ def test_invariants_under_random_events(sequence):
             assert t - last_state <= LIMITS.state_timeout
             assert LIMITS.min_ankle_angle <= angle <= LIMITS.max_ankle_angle
             if output.torque_frame:
+                # rate limited, unless the envelope of the range of motion cut it to its bound
                 step = abs(output.torque_to_send - last_sent)
-                assert step <= LIMITS.max_torque_rate * (t - last_sent_t) + 1e-9
+                assert step <= LIMITS.max_torque_rate * (t - last_sent_t) + 1e-9 or \
+                    output.torque_to_send in supervisor.torque_bounds
+                low, high = supervisor.torque_bounds
+                assert low <= output.torque_to_send <= high
                 last_sent, last_sent_t = output.torque_to_send, t
         else:
             assert output.torque_to_send == 0.0
             last_sent, last_sent_t = 0.0, t
-
-
-# -- soft range of motion ----------------------------------------------------------------------
-def test_soft_limit_leaves_the_command_alone_outside_the_walls():
-    for angle in (0.0, LIMITS.max_ankle_angle - LIMITS.soft_limit_margin - 0.01,
-                  LIMITS.min_ankle_angle + LIMITS.soft_limit_margin + 0.01):
-        for command in (-80.0, 0.0, 35.0):
-            assert safety.soft_limit_torque(command, angle, 0.0, LIMITS) == command
-
-
-@pytest.mark.parametrize('limit, outward', [(LIMITS.max_ankle_angle, 1.0),
-                                            (LIMITS.min_ankle_angle, -1.0)])
-def test_soft_limit_removes_the_push_and_pushes_back(limit, outward):
-    wall = LIMITS.soft_limit_stiffness * LIMITS.soft_limit_margin
-    # at the limit, at rest: none of a push toward it is left, the spring pushes back
-    for push in (5.0, 60.0, 120.0):
-        assert safety.soft_limit_torque(outward * push, limit, 0.0, LIMITS) == \
-            pytest.approx(-outward * wall)
-    # a command away from the limit is kept, and added to
-    assert safety.soft_limit_torque(-outward * 30.0, limit, 0.0, LIMITS) == \
-        pytest.approx(-outward * (30.0 + wall))
-    # half way in: half the push is left; moving toward the limit adds the damper
-    half = limit - outward * LIMITS.soft_limit_margin / 2
-    at_rest = safety.soft_limit_torque(outward * 40.0, half, 0.0, LIMITS)
-    assert at_rest == pytest.approx(outward * (20.0 - wall / 2))
-    moving = safety.soft_limit_torque(outward * 40.0, half, outward * 1e-6, LIMITS)
-    assert outward * moving < outward * at_rest
-
-
-def _free_foot_push(push: float, seconds: float = 4.0,
-                    round_trip: float = 0.002) -> tuple[float, int]:
-    """The simulated free foot (no person) under a command ramped to ``push`` N*m in 1 s and
-    held, through the supervisor: state frames at 500 Hz, commands at 100 Hz, every frame
-    delayed half of ``round_trip`` (s) each way. Returns the angle farthest toward the push and
-    the latched faults."""
-    from vsem_driver.sim_model import SimParameters, SimulatedVsem
-    supervisor = enabled_supervisor()
-    sim = SimulatedVsem(SimParameters())
-    step, delay = sim.parameters.step, round_trip / 2
-    states, pending, reference, enabled, farthest = [], [], 0.0, False, 0.0
-    for k in range(1, int(seconds / step)):
-        t = k * step
-        sim.step(reference, enabled)
-        if k % 4 == 0:
-            measured = sim.measure()
-            states.append((t + delay, measured.angle, measured.velocity))
-        while states and states[0][0] <= t:
-            _, angle, velocity = states.pop(0)
-            supervisor.on_device_heartbeat(t)
-            output = supervisor.on_device_state(t, angle, velocity)
-            if output.torque_frame or not output.enable:
-                pending.append((t + delay, output.torque_to_send, output.enable))
-        if k % 20 == 0:
-            output = supervisor.on_command(t, push * min(t, 1.0), age=0.005)
-            pending.append((t + delay, output.torque_to_send, output.enable))
-        while pending and pending[0][0] <= t:
-            _, reference, enabled = pending.pop(0)
-        farthest = max(farthest, sim.angle) if push > 0 else min(farthest, sim.angle)
-    return farthest, supervisor.faults
-
-
-def _held_in_the_wall(push: float, farthest: float) -> bool:
-    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
-    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
-    return abs(wall) < abs(farthest) < abs(limit)
-
-
-@pytest.mark.parametrize('push', [20.0, -20.0, 30.0, -30.0])
-def test_soft_limit_holds_a_push_on_the_simulated_free_foot(push):
-    """Statically the free foot (40 N*m/rad) would go to push / 40 = 0.5-0.75 rad: beyond the
-    range of motion. The wall stops it inside (loop round trip 2 ms)."""
-    farthest, faults = _free_foot_push(push)
-    assert _held_in_the_wall(push, farthest) and faults == 0, farthest
-
-
-@pytest.mark.parametrize('push', [20.0, -20.0])
-def test_soft_limit_holds_20_nm_with_a_15_ms_loop_round_trip(push):
-    """The loop delay the wall tolerates (docs/safety.md): a 20 N*m push, 15 ms from a state
-    frame's sampling to the torque frame that answers it acting."""
-    farthest, faults = _free_foot_push(push, round_trip=0.015)
-    assert _held_in_the_wall(push, farthest) and faults == 0, farthest
-
-
-def test_beyond_the_loop_delay_the_wall_tolerates_the_hard_limit_latches():
-    """20 ms round trip: the wall oscillates and the foot crosses the upper limit; the hard range
-    of motion latches (the safe state follows)."""
-    farthest, faults = _free_foot_push(20.0, round_trip=0.020)
-    assert farthest > LIMITS.max_ankle_angle and faults & interface.FAULT_RANGE_OF_MOTION
-
-
-def test_a_push_beyond_what_the_wall_holds_latches_the_hard_limit():
-    farthest, faults = _free_foot_push(60.0)
-    assert farthest > LIMITS.max_ankle_angle and faults & interface.FAULT_RANGE_OF_MOTION

@@ -239,7 +239,8 @@ class VsemDriverNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         now = time.monotonic()
         with self._lock:
-            self._supervisor = SafetySupervisor(limits, now)
+            self._supervisor = SafetySupervisor(limits, now,
+                                                1.0 / protocol.device_state.rate_hz)
             self._session = DeviceSession(protocol, self._supervisor, bus)
             self._publisher_check, self._verifier = publisher_check, verifier
             self._publisher_verdict = PublisherVerdict((), ())

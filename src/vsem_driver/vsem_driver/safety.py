@@ -8,7 +8,8 @@ reference the device must hold, whether its motor must be enabled, the latched f
 
 Rules (each latches a ``FAULT_*`` bit of ``ProsthesisState.msg``; the constants of
 :mod:`~vsem_driver.interface` equal them): torque saturation to ``+-max_torque``; torque rate
-limit; a soft range of motion (a virtual wall inside the range, :func:`soft_limit_torque`);
+limit; a soft range of motion (an envelope of the torque by angle and speed inside the range,
+:class:`~vsem_driver.range_envelope.RangeEnvelope`);
 command watchdog; NaN / inf / out-of-range commands rejected; ankle range of motion; device
 heartbeat and state timeouts; device fault bits; the device's motor found off while the driver
 drives it; CAN errors; unauthorised command publishers and unauthenticated commands (judged by
@@ -39,6 +40,7 @@ from .interface import (FAULT_CAN, FAULT_DEVICE, FAULT_HEARTBEAT, FAULT_INVALID_
                         FAULT_MOTOR_OFF, FAULT_RANGE_OF_MOTION, FAULT_STALE_STATE,
                         FAULT_UNAUTHORISED, FAULT_WATCHDOG, THEN_FAULT, describe_faults)
 from .parameter_fields import bounded, check_ranges
+from .range_envelope import STATE_PERIOD_S, RangeEnvelope
 
 
 class SafetyLimitsError(ValueError):
@@ -71,12 +73,15 @@ class SafetyLimits:
         Longest time after the motor was enabled (mode ``ACTIVE``) during which a status frame
         may still report it off (frames already on their way), s; later such a frame means the
         device switched its motor off (its host-heartbeat timeout) or never enabled it.
-    soft_limit_margin : float
-        Width of the virtual wall inside each end of the range of motion, rad.
-    soft_limit_stiffness, soft_limit_damping : float
-        Spring (N*m/rad) and damper (N*m*s/rad, only while moving toward the limit) of the wall.
-    soft_limit_lookahead : float
-        The wall acts on the angle predicted this far ahead from the velocity, s.
+    soft_limit_margin, soft_limit_reserve, soft_limit_hold_torque, soft_limit_hysteresis : float
+        The wall inside each end of the range (rad, rad, N*m, rad): within ``margin`` of a hard
+        limit the torque toward it is at most ``hold_torque``, tapering to zero at ``reserve``;
+        the taper follows a retreat only beyond ``hysteresis`` (:mod:`.range_envelope`).
+    soft_limit_min_speed, soft_limit_stop_time, soft_limit_lookahead : float
+        The approach speed allowed toward a limit, ``min_speed + max(d - reserve, 0) /
+        stop_time`` (rad/s, s), judged ``lookahead`` (s) ahead; faster cuts the torque toward it.
+    soft_limit_damping, soft_limit_release_rate : float
+        Brake above the allowed speed (N*m*s/rad) and the rate a cut torque comes back (N*m/s).
     ride_through_count : int
         Stream stalls ridden through within ``ride_through_window``; the next one latches
         (0: every stall latches).
@@ -115,16 +120,37 @@ class SafetyLimits:
         0.5, 's', 0.0, 5.0,
         'longest time the device may report its motor off once enabled, s', low_inclusive=False)
     soft_limit_margin: float = bounded(
+        0.07, 'rad', 0.0, 0.5,
+        'width of the wall inside each end of the range of motion: there the torque toward '
+        'the end is at most soft_limit_hold_torque, rad', low_inclusive=False)
+    soft_limit_reserve: float = bounded(
+        0.02, 'rad', 0.0, 0.5,
+        'distance from the hard limit at which the torque toward it is zero (pushed back '
+        'beyond), rad')
+    soft_limit_hold_torque: float = bounded(
+        25.0, 'N*m', 0.0, 500.0,
+        'most torque toward an end at the inner edge of its wall, N*m', low_inclusive=False)
+    soft_limit_hysteresis: float = bounded(
         0.1, 'rad', 0.0, 0.5,
-        'width of the virtual wall inside each end of the range of motion, rad',
+        'the wall follows an approach at once and a retreat only beyond this, rad')
+    soft_limit_min_speed: float = bounded(
+        1.0, 'rad/s', 0.0, 20.0,
+        'approach speed allowed at soft_limit_reserve from a hard limit, rad/s',
         low_inclusive=False)
-    soft_limit_stiffness: float = bounded(
-        200.0, 'N*m/rad', 0.0, 5000.0, 'spring of the virtual wall, N*m/rad')
-    soft_limit_damping: float = bounded(
-        2.0, 'N*m*s/rad', 0.0, 100.0,
-        'damper of the virtual wall (toward the limit only), N*m*s/rad')
+    soft_limit_stop_time: float = bounded(
+        0.08, 's', 0.0, 1.0,
+        'the approach speed allowed grows with the distance beyond soft_limit_reserve '
+        'divided by this, s', low_inclusive=False)
     soft_limit_lookahead: float = bounded(
-        0.01, 's', 0.0, 0.2, 'the wall acts on the angle predicted this far ahead, s')
+        0.03, 's', 0.0, 0.2,
+        'the approach speed is judged this far ahead, with the measured acceleration, s')
+    soft_limit_damping: float = bounded(
+        3.0, 'N*m*s/rad', 0.0, 100.0,
+        'brake per rad/s of approach above the allowed speed, N*m*s/rad')
+    soft_limit_release_rate: float = bounded(
+        100.0, 'N*m/s', 0.0, 100000.0,
+        'a cut torque toward an end comes back at this rate while the ankle does not move '
+        'toward it, N*m/s', low_inclusive=False)
     ride_through_count: int = bounded(
         2, '', 0, 100, 'stream stalls ridden through within ride_through_window; the next one '
                        'latches (0: every stall latches)')
@@ -146,6 +172,14 @@ class SafetyLimits:
         if isinstance(self.ride_through_count, float):
             raise SafetyLimitsError(f'ride_through_count = {self.ride_through_count!r} is not an '
                                     f'integer in [0, 100]')
+        if self.soft_limit_reserve >= self.soft_limit_margin:
+            raise SafetyLimitsError(
+                f'soft_limit_reserve = {self.soft_limit_reserve:g} rad is outside [0, '
+                f'soft_limit_margin = {self.soft_limit_margin:g}) rad: the taper needs a width')
+        if self.soft_limit_hold_torque > self.max_torque:
+            raise SafetyLimitsError(
+                f'soft_limit_hold_torque = {self.soft_limit_hold_torque:g} N*m is outside (0, '
+                f'max_torque = {self.max_torque:g}] N*m')
         half_range = (self.max_ankle_angle - self.min_ankle_angle) / 2
         if self.soft_limit_margin >= half_range:
             raise SafetyLimitsError(
@@ -156,33 +190,6 @@ class SafetyLimits:
             raise SafetyLimitsError(
                 f'ride_through_max_stall = {self.ride_through_max_stall:g} s is outside '
                 f'({longest:g}, 10] s: it must exceed every stream timeout')
-
-
-def soft_limit_torque(command: float, angle: float, velocity: float,
-                      limits: SafetyLimits) -> float:
-    """The command with the virtual wall of the soft range of motion, N*m (+ dorsiflexion).
-
-    The wall acts on the angle predicted ``soft_limit_lookahead`` ahead (``angle + velocity *
-    lookahead``: the torque loop and the frames take that long to act). At a predicted depth
-    ``p`` (rad) into a wall of width ``soft_limit_margin``, the part of the command that pushes
-    toward the limit is scaled by ``max(0, 1 - p / margin)`` (none of it is left at the limit),
-    and the wall adds ``K p + B w`` toward the inside (the damper only while the ankle moves
-    toward the limit). Outside the walls the command is unchanged. The result is saturated like
-    any command and rate limited.
-    """
-    margin = limits.soft_limit_margin
-    predicted = angle + velocity * limits.soft_limit_lookahead
-    # +1 toward the upper limit, -1 toward the lower one: the nearer limit's direction
-    outward = 1.0 if 2 * predicted > limits.max_ankle_angle + limits.min_ankle_angle else -1.0
-    limit = limits.max_ankle_angle if outward > 0 else limits.min_ankle_angle
-    depth = outward * (predicted - limit) + margin   # > 0: inside the wall
-    if depth <= 0.0:
-        return command
-    keep = max(0.0, 1.0 - depth / margin)
-    pushing = max(outward * command, 0.0)   # the part of the command toward the limit
-    holding = min(outward * command, 0.0)
-    return outward * (keep * pushing + holding - limits.soft_limit_stiffness * depth
-                      - limits.soft_limit_damping * max(outward * velocity, 0.0))
 
 
 @dataclass(frozen=True)
@@ -235,6 +242,9 @@ class SafetySupervisor:
         The validated limits.
     t : float
         Start time, s (the device timeouts count from the first frame of the device).
+    state_period : float
+        The device's state frame period, s (the protocol's rate), for the envelope of the range
+        of motion.
 
     Examples
     --------
@@ -246,7 +256,8 @@ class SafetySupervisor:
     False
     """
 
-    def __init__(self, limits: SafetyLimits, t: float):
+    def __init__(self, limits: SafetyLimits, t: float,
+                 state_period: float = STATE_PERIOD_S):
         self.limits = limits
         self.mode = Mode.DISABLED
         self._faults = 0
@@ -264,7 +275,8 @@ class SafetySupervisor:
         self._state_t: float | None = None
         self._angle: float | None = None
         self._velocity = 0.0
-        self._wall_in_use = False            # the torque last sent held a wall torque
+        self._envelope = RangeEnvelope(limits, state_period)
+        self._wall_in_use = False            # the envelope bound the torque last sent
         # (fault bit, text, onset) of the stall being ridden through
         self._stall: tuple[int, str, float] | None = None
         self._stall_onsets: deque[float] = deque()
@@ -285,6 +297,11 @@ class SafetySupervisor:
     @property
     def fault_text(self) -> str:
         return self._text
+
+    @property
+    def torque_bounds(self) -> tuple[float, float]:
+        """(lowest, highest) torque the envelope of the range of motion allows now, N*m."""
+        return self._envelope.bounds()
 
     @property
     def stalls_in_window(self) -> int:
@@ -385,24 +402,18 @@ class SafetySupervisor:
                             f'{limits.ride_through_window:g} s)', t)
 
     def _send_limited(self, t: float) -> None:
-        """The next torque to send: the command with the soft range of motion, saturated to
-        ``+-max_torque`` and rate limited from the torque sent before."""
+        """The next torque to send: the command saturated to ``+-max_torque``, rate limited from
+        the torque sent before, then held inside the envelope of the range of motion
+        (:class:`~vsem_driver.range_envelope.RangeEnvelope`). The envelope acts after the rate
+        limit: the torque toward a limit is cut at once, as the safe state's zero torque is."""
         limits = self.limits
-        angle = self._angle if self._angle is not None else 0.0
-        target = soft_limit_torque(self._command, angle, self._velocity, limits)
-        self._wall_in_use = target != self._command
-        target = min(max(target, -limits.max_torque), limits.max_torque)
+        target = min(max(self._command, -limits.max_torque), limits.max_torque)
         max_step = limits.max_torque_rate * max(0.0, t - self._sent_t)
-        step = min(max(target - self._sent_torque, -max_step), max_step)
-        self._sent_torque = min(max(self._sent_torque + step, -limits.max_torque),
-                                limits.max_torque)
+        limited = self._sent_torque + min(max(target - self._sent_torque, -max_step), max_step)
+        low, high = self._envelope.bounds()
+        self._sent_torque = min(max(limited, low), high)
+        self._wall_in_use = self._sent_torque != limited or self._envelope.binding()
         self._sent_t = t
-
-
-    def _in_wall(self) -> bool:
-        """The predicted angle is inside a wall of the soft range of motion."""
-        return self._angle is not None and soft_limit_torque(
-            1.0, self._angle, self._velocity, self.limits) != 1.0
 
     # -- events ------------------------------------------------------------------------------
     def on_command(self, t: float, torque: float, age: float | None = None) -> TorqueOutput:
@@ -414,9 +425,9 @@ class SafetySupervisor:
         it resumes (the motor enabled again, the torque ramping from zero) when the device
         streams are fresh and the command is at most ``resume_command_age`` old (an older one
         is dropped: it was queued during the stall). In ``ACTIVE`` the returned
-        ``torque_to_send`` is the command with the soft range of motion
-        (:func:`soft_limit_torque`), saturated to ``+-max_torque`` and rate limited from the
-        previous sent torque: one torque frame per fresh command.
+        ``torque_to_send`` is the command saturated to ``+-max_torque``, rate limited from the
+        previous sent torque and held inside the envelope of the range of motion: one torque
+        frame per fresh command.
         """
         limits = self.limits
         if not (isinstance(torque, (int, float)) and math.isfinite(torque)
@@ -449,13 +460,15 @@ class SafetySupervisor:
     def on_device_state(self, t: float, angle: float, velocity: float) -> TorqueOutput:
         """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s).
 
-        Outside the range of motion: latched. Inside a wall of the soft range of motion (and on
-        the first frame out of it) the torque is recomputed and a torque frame is due
-        (``torque_frame``), so the wall acts at the state rate, not only the command rate.
+        Outside the range of motion: latched. Every frame updates the envelope of the range of
+        motion; while it binds (and on the first frame after) the torque is recomputed and a
+        torque frame is due (``torque_frame``), so the envelope acts at the state rate, not only
+        the command rate.
         """
         self._state_t = t
         self._angle = angle
         self._velocity = velocity
+        self._envelope.update(t, angle, velocity)
         limits = self.limits
         if not limits.min_ankle_angle <= angle <= limits.max_ankle_angle:
             self._latch(FAULT_RANGE_OF_MOTION,
@@ -463,7 +476,7 @@ class SafetySupervisor:
                         f'[{limits.min_ankle_angle:g}, {limits.max_ankle_angle:g}] rad')
         self._check_timeouts(t)
         if self.mode is Mode.ACTIVE and self._faults == 0 and \
-                (self._in_wall() or self._wall_in_use):
+                (self._envelope.binding() or self._wall_in_use):
             self._send_limited(t)
             return self._output(torque_frame=True)
         return self._output()

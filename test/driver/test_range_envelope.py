@@ -1,0 +1,140 @@
+"""Tests of vsem_driver.range_envelope: the torque envelope near the ends of the range of motion,
+alone and in the closed loop with the simulated prosthesis (test/driver/wall_rig.py)."""
+from __future__ import annotations
+
+import pytest
+
+import wall_rig
+from vsem_driver import interface
+from vsem_driver.range_envelope import RangeEnvelope
+from vsem_driver.safety import SafetyLimits
+from vsem_driver.sim_model import HumanCoupling
+
+LIMITS = SafetyLimits()
+TOP = LIMITS.max_torque
+FRAME = 0.002   # the device's state period, s
+# the simulated person of config/vsem_sim_weight_bearing.yaml, standing still
+PERSON = HumanCoupling(stiffness=300.0, damping=5.0, load_scale=1.0)
+
+
+def envelope_at(angle: float, velocity: float = 0.0, frames: int = 5) -> RangeEnvelope:
+    """An envelope fed ``frames`` state frames of a steady angle and velocity."""
+    envelope = RangeEnvelope(LIMITS, FRAME)
+    for k in range(frames):
+        envelope.update(k * FRAME, angle, velocity)
+    return envelope
+
+
+def test_mid_range_at_walking_speeds_everything_goes_through():
+    for velocity in (-4.0, 0.0, 4.0):
+        assert envelope_at(0.0, velocity).bounds() == (-TOP, TOP)
+
+
+def test_a_weight_bearing_ankle_at_rest_outside_the_wall_keeps_its_full_torque():
+    """Standing on the toes near the plantarflexion limit: the whole torque toward it."""
+    angle = LIMITS.min_ankle_angle + LIMITS.soft_limit_margin + 0.01
+    assert envelope_at(angle).bounds()[0] == -TOP
+
+
+@pytest.mark.parametrize('sign', [1.0, -1.0])
+def test_the_hold_tapers_to_zero_at_the_reserve_and_pushes_back_beyond(sign):
+    limit = LIMITS.max_ankle_angle if sign > 0 else LIMITS.min_ankle_angle
+    width = LIMITS.soft_limit_margin - LIMITS.soft_limit_reserve
+
+    def toward(distance):
+        low, high = envelope_at(limit - sign * distance).bounds()
+        return high if sign > 0 else -low
+    assert toward(LIMITS.soft_limit_margin) == TOP
+    assert toward(LIMITS.soft_limit_margin - 1e-6) == \
+        pytest.approx(LIMITS.soft_limit_hold_torque, abs=1e-2)
+    assert toward(LIMITS.soft_limit_reserve + width / 2) == \
+        pytest.approx(LIMITS.soft_limit_hold_torque / 2)
+    assert toward(LIMITS.soft_limit_reserve) == pytest.approx(0.0, abs=1e-9)
+    assert toward(0.0) < 0.0          # at the hard limit it pushes back
+    # away from the limit, nothing is withheld
+    low, high = envelope_at(limit - sign * LIMITS.soft_limit_reserve).bounds()
+    assert (low if sign > 0 else high) == -sign * TOP
+
+
+def test_the_hold_follows_a_retreat_only_beyond_the_hysteresis():
+    envelope = RangeEnvelope(LIMITS, FRAME)
+    near = LIMITS.max_ankle_angle - LIMITS.soft_limit_reserve - 0.01
+    t = 0.0
+    for angle in (0.0, near, near - LIMITS.soft_limit_hysteresis / 2):
+        t += FRAME
+        envelope.update(t, angle, 0.0)
+    held = envelope.bounds()[1]
+    assert held == pytest.approx(envelope.hold_torque(LIMITS.max_ankle_angle - near))
+    envelope.update(t + FRAME, near - 2 * LIMITS.soft_limit_hysteresis, 0.0)
+    assert envelope.bounds()[1] > held
+
+
+def test_a_fast_approach_cuts_the_torque_toward_that_end_at_once_and_brakes():
+    speed = envelope_at(0.0).allowed_speed(LIMITS.max_ankle_angle) + 2.0
+    low, high = envelope_at(0.0, speed).bounds()
+    assert high == pytest.approx(-LIMITS.soft_limit_damping * 2.0)    # cut, and braked
+    assert low == -TOP                                               # the other way: all of it
+
+
+def test_an_accelerating_approach_is_cut_before_it_is_too_fast():
+    envelope = RangeEnvelope(LIMITS, FRAME)
+    allowed = envelope.allowed_speed(LIMITS.max_ankle_angle)
+    # below the allowed speed, but gaining more than it in soft_limit_lookahead
+    acceleration = 2 * allowed / LIMITS.soft_limit_lookahead
+    for k in range(5):
+        envelope.update(k * FRAME, 0.0, allowed / 2 + acceleration * k * FRAME - 4 * FRAME *
+                        acceleration)
+    assert envelope.bounds()[1] <= 0.0
+
+
+def test_a_cut_torque_comes_back_at_the_release_rate_only_while_not_approaching():
+    speed = envelope_at(0.0).allowed_speed(LIMITS.max_ankle_angle) + 1.0
+    envelope = envelope_at(0.0, speed)
+    assert envelope.bounds()[1] < 0.0
+    t = 5 * FRAME
+    for _ in range(50):                       # still approaching, slowly: nothing comes back
+        t += FRAME
+        envelope.update(t, 0.0, 0.5)
+    assert envelope.bounds()[1] == pytest.approx(0.0)
+    for _ in range(50):                       # at rest: back at the release rate
+        t += FRAME
+        envelope.update(t, 0.0, 0.0)
+    assert envelope.bounds()[1] == pytest.approx(LIMITS.soft_limit_release_rate * 50 * FRAME)
+
+
+def test_a_burst_of_frames_a_lagging_reader_delivers_at_once_cuts_nothing():
+    """The acceleration is judged on the frames' own 2 ms spacing: frames of a steady, slow
+    approach that arrive within the same 0.1 ms are no sudden acceleration."""
+    envelope = RangeEnvelope(LIMITS, FRAME)
+    for k in range(6):
+        envelope.update(1.0 + k * 1e-5, 0.0 + 0.001 * k, 0.5 + 0.01 * k)
+    assert envelope.bounds() == (-TOP, TOP)
+
+
+# -- the closed loop with the simulated prosthesis ---------------------------------------------
+CASES = [pytest.param(shape, sign, person, id=f'{shape}-{name}-{"worn" if person else "free"}')
+         for shape in ('step', 'ramp') for sign, name in ((1.0, 'dorsi'), (-1.0, 'plantar'))
+         for person in (None, PERSON)]
+
+
+@pytest.mark.parametrize('round_trip', [0.002, 0.006, 0.012])
+@pytest.mark.parametrize('shape, sign, person', CASES)
+def test_max_torque_toward_a_limit_never_reaches_it(shape, sign, person, round_trip):
+    """The worst case of docs/safety.md: ``max_torque`` toward an end, a step or a 1 s ramp, held
+    10 s, on the free foot and worn, with loop round trips of 2-12 ms and 3 ms of jitter."""
+    command = (wall_rig.step_command if shape == 'step' else wall_rig.ramp_command)(sign * TOP)
+    approach = wall_rig.run(command, 10.0, LIMITS, round_trip, jitter=0.003, coupling=person)
+    assert approach.faults == 0
+    assert approach.margin(LIMITS, sign) > 0.0
+
+
+def test_a_free_foot_held_against_the_wall_comes_to_rest():
+    approach = wall_rig.run(wall_rig.ramp_command(TOP), 10.0, LIMITS, 0.006, jitter=0.003)
+    assert approach.final_swing < 0.01
+
+
+def test_beyond_the_round_trip_it_tolerates_a_free_foot_step_latches_the_hard_limit():
+    """20 ms from a state frame to the torque frame that answers it: the step's approach is cut
+    too late; the hard range of motion latches (the safe state follows)."""
+    approach = wall_rig.run(wall_rig.step_command(TOP), 2.0, LIMITS, 0.020, jitter=0.003)
+    assert approach.faults & interface.FAULT_RANGE_OF_MOTION
