@@ -55,7 +55,7 @@ def _check(path: Path, *names_in_message: str) -> str:
     for spec in SCHEMA:  # what was loaded is inside the schema
             value = parameters.to_flat(params)[spec.name]
             assert spec.coerce(value) == value
-            if not spec.choices:
+            if not isinstance(spec.default, str):
                 assert math.isfinite(value)
     return 'loaded'
 

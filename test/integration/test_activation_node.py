@@ -146,8 +146,12 @@ def test_mvc_calibration_service(ros_graph, tmp_path):
     written = parameters.load_yaml(parameter_file)
     assert written.emg.mvc_dorsiflexor == response.mvc_dorsiflexor
     assert written.emg.mvc_plantarflexor == response.mvc_plantarflexor
+    # what they were measured from, for the device path's check (docs/safety.md, Profiles)
+    assert written.emg.mvc_source.startswith(
+        f'activation_node calibrate_mvc, {raw.shape[1] / rate:.1f} s on ')
     assert parameters.replace(written, **{'emg.mvc_dorsiflexor': 1.0,
-                                          'emg.mvc_plantarflexor': 1.0}) == params
+                                          'emg.mvc_plantarflexor': 1.0,
+                                          'emg.mvc_source': ''}) == params
     assert str(parameter_file) in response.message
     # and the node runs with them
     assert _mvc_parameters(probe) == [response.mvc_dorsiflexor, response.mvc_plantarflexor]

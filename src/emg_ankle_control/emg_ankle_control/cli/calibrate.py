@@ -10,7 +10,9 @@ EMG goes through the chain of II.B with MVC 1 (its electrodes enveloped and summ
 channel), and its MVC value is the mean of the three highest clear peaks of that envelope
 (``model.emg.mvc_peaks``); a channel without three clear peaks is refused. The values are
 written with every other parameter of ``--params`` (default: the defaults) into PARAMS.yaml,
-with ``emg.normalisation: mvc``; the peaks used are printed and kept in the file's header.
+with ``emg.normalisation: mvc`` and ``emg.mvc_source`` naming the recording and the day (the
+device path refuses parameters without it); the peaks used are printed and kept in the file's
+header.
 
 ``--mvc-from-trial`` is for trials without an MVC recording: the MVC value of each channel is the
 peak of the trial's own envelope, so the envelopes the model sees are normalised to the trial, not
@@ -20,6 +22,7 @@ it in their reports.
 from __future__ import annotations
 
 import argparse
+import datetime
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -28,8 +31,8 @@ import numpy as np
 
 from .common import add_trial_options, run_command, trial_options
 from ..model.emg import CalibrationError, mvc_peaks, unit_mvc
-from ..model.parameters import (MVC_PARAMETERS, MskParameters, ParameterError, load_yaml, replace,
-                                write_yaml)
+from ..model.parameters import (MVC_PARAMETERS, MVC_SOURCE_PARAMETER, MskParameters,
+                                ParameterError, load_yaml, replace, write_yaml)
 from ..recordings.trial_io import read_emg
 
 # Model channel -> (parameter, description in messages).
@@ -65,8 +68,10 @@ def calibrate(source: Path, base: MskParameters, from_trial: bool,
         at = ', '.join(f'{time[i]:.3f} s ({row[i]:.4g})' for i in peaks)
         lines.append(f'{name} = {values[name]:.6g}: {how} at {at} of the envelope of {column}')
     normalisation = 'trial_peak' if from_trial else 'mvc'
+    measured = f'calibrate {source} on {datetime.date.today().isoformat()} ({normalisation})'
     try:
-        params = replace(base, **values, **{'emg.normalisation': normalisation})
+        params = replace(base, **values, **{'emg.normalisation': normalisation,
+                                            MVC_SOURCE_PARAMETER: measured})
     except ParameterError as error:
         raise CalibrationError(f'{source}: {error}') from None
     return params, lines

@@ -9,6 +9,7 @@ value outside its range with a one-line :class:`ParameterError`. Defaults are th
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,8 @@ GEOMETRIES = ('paper', 'consistent')
 NORMALISATIONS = ('mvc', 'trial_peak')
 # The MVC values of the two EMG channels (II.B), in channel order: dorsiflexor, plantarflexor.
 MVC_PARAMETERS = ('emg.mvc_dorsiflexor', 'emg.mvc_plantarflexor')
+# What the MVC values were measured from ('' = not measured): the device path refuses ''.
+MVC_SOURCE_PARAMETER = 'emg.mvc_source'
 # The section of the YAML file every node and tool reads (node-specific settings go under the
 # node's own name, which load_yaml ignores).
 YAML_SECTION = '/**'
@@ -85,6 +88,8 @@ class ParameterSpec(NamedTuple):
 
     def range_text(self) -> str:
         """The allowed range as a message shows it: ``[500, 4000] N`` or ``(-3, 0)``."""
+        if isinstance(self.default, str) and not self.choices:
+            return 'a text'
         if self.choices:
             return 'one of ' + ', '.join(self.choices)
         left, right = ('(', ')') if self.exclusive else ('[', ']')
@@ -93,6 +98,10 @@ class ParameterSpec(NamedTuple):
 
     def coerce(self, value: Any) -> float | int | str:
         """Return ``value`` as this parameter's type, or raise ParameterError naming it."""
+        if isinstance(self.default, str) and not self.choices:
+            if not isinstance(value, str):
+                raise ParameterError(f'{self.name} = {value!r} is not a text')
+            return value
         if self.choices:
             if not isinstance(value, str) or value not in self.choices:
                 raise ParameterError(f'{self.name} = {value!r} is not {self.range_text()}')
@@ -156,6 +165,10 @@ SCHEMA: tuple[ParameterSpec, ...] = (
     ParameterSpec('emg.normalisation', 'mvc', None, None, '',
                   'what emg.mvc_* are: mvc (maximal contractions, II.B) or trial_peak (the '
                   "trial's own peak: envelopes not MVC-normalised)", choices=NORMALISATIONS),
+    ParameterSpec(MVC_SOURCE_PARAMETER, '', None, None, '',
+                  'what emg.mvc_* were measured from, written by calibrate and the activation '
+                  "node's calibrate_mvc ('' = not measured: defaults or written by hand; the "
+                  'device refuses it)'),
     ParameterSpec('activation.alpha', 0.9486, 0.0, 2.0, '', 'alpha of eq. 1'),
     ParameterSpec('activation.beta1', -0.056, -2.0, 2.0, '', 'beta_1 of eq. 1'),
     ParameterSpec('activation.beta2', 0.000627, -1.0, 1.0, '', 'beta_2 of eq. 1'),
@@ -205,6 +218,7 @@ class EmgParameters:
     mvc_dorsiflexor: float
     mvc_plantarflexor: float
     normalisation: str
+    mvc_source: str
 
 
 @dataclass(frozen=True)
@@ -391,8 +405,12 @@ def load_yaml(path: str | Path) -> MskParameters:
         raise ParameterError(f'{path}: {exc}') from None
 
 
-def _yaml_scalar(value: float | int | str) -> str:
-    return repr(float(value)) if isinstance(value, float) else str(value)
+def _yaml_scalar(spec: ParameterSpec, value: float | int | str) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(spec.default, str) and not spec.choices:   # a text: quoted, as YAML reads it
+        return json.dumps(value)
+    return str(value)
 
 
 def write_yaml(params: MskParameters, path: str | Path, header_comment: str = '') -> None:
@@ -411,6 +429,6 @@ def write_yaml(params: MskParameters, path: str | Path, header_comment: str = ''
             if prefix:
                 lines.append(f'    {prefix}:')
         indent = '      ' if prefix else '    '
-        lines.append(f'{indent}{leaf}: {_yaml_scalar(_get(params, spec.name))}'
+        lines.append(f'{indent}{leaf}: {_yaml_scalar(spec, _get(params, spec.name))}'
                      f'  # {spec.range_text()}: {spec.description}')
     Path(path).write_text('\n'.join(lines) + '\n')

@@ -23,6 +23,7 @@ state: a maximal contraction must not drive the prosthesis.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
 import time
 
@@ -274,9 +275,11 @@ class ActivationNode(Node):
             self.health.set(DiagnosticStatus.OK, response.message)
             return response
         from rclpy.parameter import Parameter
+        measured = (f'{self.get_name()} calibrate_mvc, {raw.shape[1] / sample_rate:.1f} s on '
+                    f'{datetime.date.today().isoformat()}')
         result = self.set_parameters([Parameter(name, value=value) for name, value in zip(
-            model_parameters.MVC_PARAMETERS, (response.mvc_dorsiflexor,
-                                              response.mvc_plantarflexor))])
+            (*model_parameters.MVC_PARAMETERS, model_parameters.MVC_SOURCE_PARAMETER),
+            (response.mvc_dorsiflexor, response.mvc_plantarflexor, measured))])
         if not all(r.successful for r in result):
             response.success = False
             response.message = '; '.join(r.reason for r in result if not r.successful)
