@@ -405,13 +405,20 @@ def test_lifecycle_deactivate_and_process_stop_leave_the_safe_state(vsem):
     # inactive: commands are ignored, the device stays disabled
     vsem.spin(0.3)
     assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
-    # activate again, then stop the process: the safe state goes out before it exits
+    # activate again: DISARMED, the commands move nothing until an enable request arms it
     future = client.call_async(ChangeState.Request(
         transition=Transition(id=Transition.TRANSITION_ACTIVATE)))
     assert vsem.spin_until(future.done, 5) and future.result().success
     t_active = time.monotonic()
     vsem.spin(0.3)
-    assert any(f.torque == pytest.approx(4.0) for _, f in vsem.torque_frames(t_active))
+    assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_active))
+    assert not [f for _, f in vsem.recorder.of(proto.EnableCommand, t_active) if f.enable]
+    response = vsem.set_enabled(True)
+    assert response.success, response.message
+    t_armed = time.monotonic()
+    vsem.spin(0.3)
+    # then stop the process: the safe state goes out before it exits
+    assert any(f.torque == pytest.approx(4.0) for _, f in vsem.torque_frames(t_armed))
     vsem.stop_stream()
     t_stop = time.monotonic()
     assert vsem.graph.stop('vsem_driver_node', signal.SIGINT) == 0

@@ -92,7 +92,8 @@ def _change_state(vsem, transition: int) -> float:
 
 def test_driver_restarted_comes_back_in_the_safe_state(loop, repeat):
     """A new driver process (the device's autostart: false) sends the safe state on configure,
-    no torque while commands arrive, and torque again only once activated (= enabled)."""
+    no torque while commands arrive, none once activated, and torque again only once armed
+    (the operator's enable)."""
     vsem, graph = loop.vsem, loop.graph
     loop.kill('vsem_driver_node')
     graph.start('vsem_driver', 'vsem_driver_node', '--ros-args', '--params-file',
@@ -110,10 +111,14 @@ def test_driver_restarted_comes_back_in_the_safe_state(loop, repeat):
     assert vsem.spin_until(lambda: loop.counter('msk_node', 'commands') > commands + 200, 10.0)
     loop.assert_held_safe(t_safe, seconds=0.5)
     assert vsem.last_state().safe_state
-    # activate = the operator's enable: torque again with the next fresh command
+    # activated: DISARMED, still no torque; the operator's enable arms it, and the torque
+    # comes with the next fresh command
     t_activate = _change_state(vsem, Transition.TRANSITION_ACTIVATE)
-    assert vsem.spin_until(lambda: loop.running_since(t_activate), 10.0), \
-        vsem.evidence(t_activate)
+    loop.assert_held_safe(t_activate, seconds=0.5)
+    response = vsem.set_enabled(True)
+    assert response.success, response.message
+    t_armed = time.monotonic()
+    assert vsem.spin_until(lambda: loop.running_since(t_armed), 10.0), vsem.evidence(t_armed)
     loop.assert_frames_within_limits()
 
 

@@ -5,13 +5,17 @@ Lifecycle (docs/safety.md, docs/vsem_protocol.md):
 - ``on_configure`` reads the parameters (safety limits, protocol file, bus), opens the bus,
   starts the frame reader thread and the tick timer, and puts the device in the safe state
   (zero torque, disable). The host heartbeat runs from here until the bus is closed.
-- ``on_activate`` asks the safety layer to enable (refused, and the transition fails, while a
-  cause persists: no device heartbeat, a device fault, ...). The enable frame goes out with the
-  first fresh torque command.
+- ``on_activate`` makes the node take torque commands and ``~/set_enabled``; the motor stays
+  disabled (``DISARMED``) until an enable request arms it (refused while a cause persists: no
+  device heartbeat, a device fault, ...). The enable frame goes out with the first fresh torque
+  command after the arm.
 - ``on_deactivate`` / ``on_cleanup`` / ``on_shutdown`` / ``on_error`` (and destroying the node)
   bring the device to the safe state; all but deactivate also close the bus.
-- ``autostart`` (parameter) configures at start-up and activates as soon as the device is heard
-  (within ``autostart_timeout``); the lifecycle services work as usual.
+- ``autostart`` (parameter; the simulator profile) configures and activates at start-up and
+  arms as soon as the device is heard (within ``autostart_timeout``). Without it (the device
+  profile) ``scripts/start_graph.sh`` configures and activates the node through the lifecycle
+  services once the graph is up, and only the operator arms it. The lifecycle services work as
+  usual.
 
 Data path: each fresh ``/ankle/torque_command`` -> who may command torque
 (:mod:`~vsem_driver.command_auth`: the allowed publisher nodes, judged from the ROS graph when
@@ -71,7 +75,8 @@ PUBLISHER_RECHECK_PERIOD_S = 0.05
 
 PARAMETERS = {
     **BUS_PARAMETERS,
-    'autostart': (False, 'configure at start-up and activate when the device is heard'),
+    'autostart': (False, 'configure and activate at start-up, and arm the motor when the device '
+                         'is heard (simulator profile); false: the operator arms'),
     'autostart_timeout': (5.0, 'autostart waits this long for the device before giving up, s'),
     'tick_rate': (200.0, 'rate of the watchdog / timeout checks, Hz; its period must be at most '
                          'a quarter of every timeout'),
@@ -256,14 +261,15 @@ class VsemDriverNode(LifecycleNode):
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        now = time.monotonic()
-        with self._lock:
-            granted, text = self._request_enable(now)
-        if not granted:
-            self.get_logger().error(f'activate failed: {text}')
+        """Active: the node takes torque commands and ``~/set_enabled``. The motor stays
+        disabled (``DISARMED``) until an enable request arms it: the operator's, or autostart's
+        once the device is heard."""
+        if self._relay.lost:
+            self.get_logger().error(f'activate failed: {self._relay.lost} (restart the driver)')
             return TransitionCallbackReturn.FAILURE
         self._active = True
-        self.get_logger().info(f'active: {text}')
+        self.get_logger().info('active, DISARMED: the motor is enabled only by an enable request '
+                               '(~/set_enabled)')
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -320,28 +326,34 @@ class VsemDriverNode(LifecycleNode):
         self.get_logger().info('bus closed, device left in the safe state')
 
     def _autostart_step(self) -> None:
+        """Autostart (the simulator profile): configure, activate, and arm once the device is
+        heard (within ``autostart_timeout``)."""
         # The phase, not only the destroyed timer, ends autostart: the events executor may
         # still deliver a timer event queued before the timer was destroyed.
         if self._autostart_phase == 'done':
             return
         if self._autostart_phase == 'configure':
-            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS or \
+                    self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
                 self.get_logger().error('autostart: configure failed, staying unconfigured')
                 self._stop_autostart()
                 return
-            self._autostart_phase = 'activate'
+            self._autostart_phase = 'arm'
             self._autostart_deadline = time.monotonic() + \
                 self.get_parameter('autostart_timeout').value
             return
         now = time.monotonic()
         with self._lock:
             causes = self._supervisor.persisting_causes(now) if self._supervisor else ['cleaned up']
-        if not causes:
+        if not causes and self._active:
             self._stop_autostart()
-            self.trigger_activate()
+            with self._lock:
+                granted, text = self._request_enable(now)
+            self.get_logger().info(f'autostart: {text}' if granted else
+                                   f'autostart: not armed: {text}')
         elif now > self._autostart_deadline:
             self._stop_autostart()
-            self.get_logger().error(f'autostart: device not ready, staying inactive: '
+            self.get_logger().error(f'autostart: device not ready, staying disarmed: '
                                     f'{"; ".join(causes)}')
 
     def _stop_autostart(self) -> None:
