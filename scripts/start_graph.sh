@@ -2,75 +2,118 @@
 # Starts the emg-ankle node graph (no launch files): EMG acquisition, activation, MSK torque and
 # the VSeM driver; with --sim also the loopback CAN bus and the simulated VSeM. Every node runs
 # from its installed executable (install/<pkg>/lib/<pkg>/<exe>, what `ros2 run` runs) with the
-# YAML files of config/. It waits until all nodes are up, forwards Ctrl-C / SIGTERM to all of
-# them and exits only when all have stopped; a node that dies stops the graph with a message.
+# YAML files of a profile in config/. It waits until all nodes are up, forwards Ctrl-C / SIGTERM
+# to all of them and exits only when all have stopped; a node that dies stops the graph.
 #
-# Usage: scripts/start_graph.sh [--sim] [--no-acquisition] [--params FILE] [--graph FILE]
-#                               [--driver FILE] [--sim-config FILE] [--log-dir DIR]
-#                               [--set NODE:NAME:=VALUE ...] [--realtime PRIORITY]
-#   --sim             simulated VSeM on a loopback CAN bus instead of the real device (without
-#                     --sim: socketcan can0, config/vsem_driver_device.yaml), worn by the
-#                     simulated person (config/vsem_sim_weight_bearing.yaml)
-#   --free-foot       with --sim: nobody wears it (no human coupling: the foot hangs free)
-#   --no-acquisition  no acquisition node: EMG comes from `bag_play` / `ros2 bag play`
+# Usage: scripts/start_graph.sh [--sim] [--profile device|sim] [--params FILE]
+#          [--emg-source SOURCE] [--bench-emg] [--no-acquisition] [--graph FILE] [--driver FILE]
+#          [--sim-config FILE] [--free-foot] [--log-dir DIR] [--set NODE:NAME:=VALUE ...]
+#          [--realtime PRIORITY] [--dry-run]
+# Without --sim: the real VSeM, the device profile (config/device/). Before anything starts it
+# refuses (exit 2, one line per reason) EMG that is not the person's (the synthetic or file
+# source, or --no-acquisition) unless --bench-emg; model parameters without measured MVC values
+# (--params must be the person's file from `calibrate` or the console); the simulator's driver
+# settings; a CAN bus that cannot be opened. The driver then waits DISARMED: the operator arms
+# it (console: a, then y). docs/safety.md, "Profiles".
+#   --sim             the simulated VSeM on a loopback CAN bus, worn by the simulated person
+#                     (config/sim/person.yaml), with the simulator profile (config/sim/)
+#   --profile NAME    device | sim: the driver and node settings (default: sim with --sim,
+#                     device without); --sim --profile device rehearses the device profile on the
+#                     simulated hardware (the driver waits for the operator's arm)
 #   --params FILE     model parameters, read by activation and MSK (default config/msk_params.yaml;
 #                     with --sim and the acquisition node: config/msk_params_synthetic_subject.yaml,
 #                     Table I with the MVC of the synthetic EMG the acquisition plays)
-#   --graph FILE      node settings (default config/graph.yaml)
-#   --driver FILE     driver parameters (default config/vsem_driver.yaml, + the device bus)
-#   --sim-config FILE simulator parameters (default config/vsem_sim.yaml)
+#   --emg-source SRC  the acquisition node's source: lsl | synthetic | file (default: the profile's,
+#                     lsl on the device, synthetic on the simulator)
+#   --bench-emg       on the device: allow recorded EMG (synthetic, file, a bag) for a bench test;
+#                     start_graph.sh says so in its log
+#   --no-acquisition  no acquisition node: EMG comes from `bag_play` / `ros2 bag play`
+#   --graph FILE      node settings (default: the profile's graph.yaml)
+#   --driver FILE     driver parameters (default: the profile's vsem_driver.yaml)
+#   --sim-config FILE simulator parameters (default config/sim/vsem_sim.yaml)
+#   --free-foot       with --sim: nobody wears it (no human coupling: the foot hangs free)
 #   --log-dir DIR     the nodes' logs (default log/graph)
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
 #                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
 #   --realtime PRIO   the control nodes (acquisition, activation, MSK, driver) run under
 #                     SCHED_FIFO at priority PRIO (1-99, `chrt --fifo`); never the simulated
 #                     hardware. Refused if this user may not (docs/realtime.md)
+#   --dry-run         the same checks, then each node's effective parameters (files merged,
+#                     overrides applied) as YAML under its name; starts nothing
 # Works the same on an apt-installed ROS 2 Jazzy with the workspace built by colcon.
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck source=env.sh
 source "$ROOT/scripts/env.sh" || exit 1
 
-SIM=0 ACQUISITION=1 FREE_FOOT=0
-PARAMS=
-REALTIME=
-GRAPH=$ROOT/config/graph.yaml
-DRIVER=$ROOT/config/vsem_driver.yaml
-DEVICE_BUS=$ROOT/config/vsem_driver_device.yaml
-SIM_CONFIG=$ROOT/config/vsem_sim.yaml
-WEIGHT_BEARING=$ROOT/config/vsem_sim_weight_bearing.yaml
-PROTOCOL=$ROOT/config/vsem_protocol.yaml
+SIM=0 ACQUISITION=1 FREE_FOOT=0 BENCH_EMG=0 DRY_RUN=0
+PROFILE= PARAMS= REALTIME= EMG_SOURCE= GRAPH= DRIVER=
+CONFIG=$ROOT/config
+# The files of the profiles: their one home is emg_ankle_control/profiles.py
+# (test/test_profiles.py checks that these paths are its paths).
+DEVICE_DRIVER=$CONFIG/device/vsem_driver.yaml DEVICE_GRAPH=$CONFIG/device/graph.yaml
+SIM_DRIVER=$CONFIG/sim/vsem_driver.yaml SIM_GRAPH=$CONFIG/sim/graph.yaml
+SIM_CONFIG=$CONFIG/sim/vsem_sim.yaml
+PERSON=$CONFIG/sim/person.yaml
+PROTOCOL=$CONFIG/vsem_protocol.yaml
+MODEL_DEFAULTS=$CONFIG/msk_params.yaml
+MODEL_SYNTHETIC_SUBJECT=$CONFIG/msk_params_synthetic_subject.yaml
 LOG_DIR=$ROOT/log/graph
 EXTRA=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --params|--graph|--driver|--sim-config|--log-dir|--set|--realtime)
+    --params|--graph|--driver|--sim-config|--log-dir|--set|--realtime|--profile|--emg-source)
       [ $# -ge 2 ] || { echo "start_graph.sh: $1 needs a value (see --help)" >&2; exit 2; } ;;
   esac
   case "$1" in
     --sim) SIM=1 ;;
     --free-foot) FREE_FOOT=1 ;;
     --no-acquisition) ACQUISITION=0 ;;
+    --bench-emg) BENCH_EMG=1 ;;
+    --dry-run) DRY_RUN=1 ;;
+    --profile) PROFILE=$2; shift ;;
     --params) PARAMS=$2; shift ;;
+    --emg-source) EMG_SOURCE=$2; shift ;;
     --graph) GRAPH=$2; shift ;;
-    --driver) DRIVER=$2; DEVICE_BUS=; shift ;;
+    --driver) DRIVER=$2; shift ;;
     --sim-config) SIM_CONFIG=$2; shift ;;
     --log-dir) LOG_DIR=$2; shift ;;
     --set) EXTRA+=("$2"); shift ;;
     --realtime) REALTIME=$2; shift ;;
-    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,48p' "$0"; exit 0 ;;
     *) echo "start_graph.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
 done
-if [ -z "$PARAMS" ]; then
-  PARAMS=$ROOT/config/msk_params.yaml
-  [ $SIM -eq 1 ] && [ $ACQUISITION -eq 1 ] && PARAMS=$ROOT/config/msk_params_synthetic_subject.yaml
+if [ -z "$PROFILE" ]; then
+  PROFILE=device
+  [ $SIM -eq 1 ] && PROFILE=sim
 fi
-DRIVER_FILES=(--params-file "$DRIVER")
-[ $SIM -eq 0 ] && [ -n "$DEVICE_BUS" ] && DRIVER_FILES+=(--params-file "$DEVICE_BUS")
-for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "$WEIGHT_BEARING" "$SIM_CONFIG" \
-    ${DEVICE_BUS:+"$DEVICE_BUS"}; do
+case "$PROFILE" in
+  device) GRAPH=${GRAPH:-$DEVICE_GRAPH}; DRIVER=${DRIVER:-$DEVICE_DRIVER} ;;
+  sim)
+    if [ $SIM -eq 0 ]; then
+      echo "start_graph.sh: refused: --profile sim is the simulator's (loopback bus, autostart," \
+        "its timeouts): the real device runs the device profile (or add --sim)" >&2
+      exit 2
+    fi
+    GRAPH=${GRAPH:-$SIM_GRAPH}; DRIVER=${DRIVER:-$SIM_DRIVER} ;;
+  *) echo "start_graph.sh: --profile $PROFILE is not device or sim" >&2; exit 2 ;;
+esac
+case "$EMG_SOURCE" in
+  ''|lsl|synthetic|file) ;;
+  *) echo "start_graph.sh: --emg-source $EMG_SOURCE is not lsl, synthetic or file" >&2; exit 2 ;;
+esac
+if [ -z "$PARAMS" ]; then
+  PARAMS=$MODEL_DEFAULTS
+  [ $SIM -eq 1 ] && [ $ACQUISITION -eq 1 ] && PARAMS=$MODEL_SYNTHETIC_SUBJECT
+fi
+SIM_FILES=()
+if [ $SIM -eq 1 ]; then
+  SIM_FILES=("$SIM_CONFIG")
+  [ $FREE_FOOT -eq 0 ] && SIM_FILES+=("$PERSON")
+fi
+for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "${SIM_FILES[@]}"; do
   [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
 done
 # --realtime: checked before anything starts; the control nodes get `chrt --fifo` (all their
@@ -89,14 +132,15 @@ if [ -n "$REALTIME" ]; then
   fi
   CONTROL_PREFIX=(chrt --fifo "$REALTIME")
 fi
-mkdir -p "$LOG_DIR"
-
 declare -A PIDS=()
 ORDER=()
 
 # The --set values go into a node-specific parameter file passed last: a plain `-p` override is
-# a wildcard one, and rcl lets a node's own section of config/*.yaml win over it.
-OVERLAY=$LOG_DIR/overrides.yaml
+# a wildcard one, and rcl lets a node's own section of config/*.yaml win over it. It is written
+# to a directory of its own for the checks, and kept in LOG_DIR once the graph starts.
+CHECK_DIR=$(mktemp -d "${TMPDIR:-/tmp}/start_graph.XXXXXX")
+trap 'rm -rf "$CHECK_DIR"' EXIT
+OVERLAY=$CHECK_DIR/overrides.yaml
 write_overlay() {
   python - "$OVERLAY" "${EXTRA[@]}" <<'PY'
 import sys
@@ -167,10 +211,9 @@ stop_all() {
   done
   wait_stopped "${signalled[@]}"
 }
-trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
 
-NODES=()
 EXTRA+=("vsem_driver_node:protocol_file:=$PROTOCOL" "activation_node:parameter_file:=$PARAMS")
+[ -n "$EMG_SOURCE" ] && EXTRA+=("emg_acquisition_node:source:=$EMG_SOURCE")
 if [ $SIM -eq 1 ]; then
   CAN_PORT=${EMG_ANKLE_CAN_PORT:-$(python -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}
   for node in vsem_sim_node vsem_driver_node; do
@@ -179,6 +222,32 @@ if [ $SIM -eq 1 ]; then
   done
 fi
 write_overlay || exit 2
+
+# The checks, before any process starts (emg_ankle_control.cli.graph_check): the device profile
+# on the real device refuses what must not move a person's prosthesis; --dry-run prints what
+# each node would run with.
+CHECKS=(--profile "$PROFILE")
+[ $SIM -eq 1 ] && CHECKS=(--profile sim)
+[ $BENCH_EMG -eq 1 ] && CHECKS+=(--bench-emg)
+[ $DRY_RUN -eq 1 ] && CHECKS+=(--dry-run)
+CHECKS+=(--node vsem_driver_node "$DRIVER" "$OVERLAY"
+         --node msk_node "$PARAMS" "$GRAPH" "$OVERLAY"
+         --node activation_node "$PARAMS" "$GRAPH" "$OVERLAY")
+[ $ACQUISITION -eq 1 ] && CHECKS+=(--node emg_acquisition_node "$PARAMS" "$GRAPH" "$OVERLAY")
+[ $SIM -eq 1 ] && CHECKS+=(--node vsem_sim_node "${SIM_FILES[@]}" "$OVERLAY")
+python -m emg_ankle_control.cli.graph_check "${CHECKS[@]}" 2> "$CHECK_DIR/checks.txt"
+status=$?
+cat "$CHECK_DIR/checks.txt" >&2
+[ $status -eq 0 ] || exit $status
+[ $DRY_RUN -eq 1 ] && exit 0
+
+mkdir -p "$LOG_DIR"
+cp "$OVERLAY" "$LOG_DIR/overrides.yaml"
+OVERLAY=$LOG_DIR/overrides.yaml
+cat "$CHECK_DIR/checks.txt" >> "$LOG_DIR/start_graph.log"
+trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
+
+NODES=()
 if [ $SIM -eq 1 ]; then
   # the bus clients connect once: wait (up to 30 s) until the server listens, which takes
   # seconds on a loaded machine (the log is appended to: count the server's announcements)
@@ -190,13 +259,12 @@ if [ $SIM -eq 1 ]; then
     kill -0 "${PIDS[can_bus]}" 2>/dev/null || break
     sleep 0.1
   done
-  COUPLING=()
-  [ $FREE_FOOT -eq 0 ] && COUPLING=(--params-file "$WEIGHT_BEARING")
-  start vsem_sim_node vsem_driver vsem_sim_node --ros-args --params-file "$SIM_CONFIG" \
-    "${COUPLING[@]}" --params-file "$OVERLAY"
+  SIM_ARGS=()
+  for f in "${SIM_FILES[@]}"; do SIM_ARGS+=(--params-file "$f"); done
+  start vsem_sim_node vsem_driver vsem_sim_node --ros-args "${SIM_ARGS[@]}" --params-file "$OVERLAY"
   NODES+=(vsem_sim_node)
 fi
-start vsem_driver_node vsem_driver vsem_driver_node --ros-args "${DRIVER_FILES[@]}" \
+start vsem_driver_node vsem_driver vsem_driver_node --ros-args --params-file "$DRIVER" \
   --params-file "$OVERLAY"
 for node in msk_node activation_node; do
   start $node emg_ankle_control $node --ros-args --params-file "$PARAMS" --params-file "$GRAPH" \
@@ -209,12 +277,20 @@ if [ $ACQUISITION -eq 1 ]; then
   NODES+=(emg_acquisition_node)
 fi
 
-if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30; then
+# The device profile's driver does not start by itself (autostart: false): once every node is
+# up it is configured (the bus opened, the safe state sent) and activated here, and waits for
+# the operator's arm.
+BRING_UP=()
+[ "$PROFILE" = device ] && BRING_UP=(--activate vsem_driver_node)
+if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30 "${BRING_UP[@]}"; then
   echo "start_graph.sh: the graph did not come up (logs in $LOG_DIR)" >&2
   stop_all; exit 1
 fi
-echo "start_graph.sh: graph up: ${NODES[*]} (ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}," \
-  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE${REALTIME:+, control nodes SCHED_FIFO $REALTIME}); Ctrl-C stops it"
+ARMING="the driver arms itself (autostart)"
+[ "$PROFILE" = device ] && ARMING="the driver is DISARMED: arm it from the console (a, then y)"
+echo "start_graph.sh: graph up: ${NODES[*]} (profile $PROFILE, ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}," \
+  "DDS profile $FASTRTPS_DEFAULT_PROFILES_FILE${REALTIME:+, control nodes SCHED_FIFO $REALTIME});" \
+  "$ARMING; Ctrl-C stops it"
 
 # Any process that ends stops the graph.
 while true; do

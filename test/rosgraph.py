@@ -22,6 +22,8 @@ from typing import Callable
 import pytest
 import yaml
 
+from emg_ankle_control import profiles
+
 ROOT = Path(__file__).resolve().parents[1]
 # QoS of in-test subscriptions: reliable and deep enough that a test never drops a message.
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -40,7 +42,7 @@ REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
 SCHEDULING = 0.2
 # The driver's configured parameters (config/vsem_driver.yaml), from which the bounds derive: the
 # command watchdog and the period of its timeout checks, s.
-DRIVER_PARAMETERS = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())[
+DRIVER_PARAMETERS = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_text())[
     'vsem_driver_node']['ros__parameters']
 WATCHDOG = DRIVER_PARAMETERS['safety']['command_timeout']
 TICK = 1.0 / DRIVER_PARAMETERS['tick_rate']

@@ -58,6 +58,7 @@ ROS_FREE = ('emg_ankle_control.model', 'emg_ankle_control.fitting',
             'emg_ankle_control.synthetic', 'emg_ankle_control.topics',
             'vsem_driver.interface', 'vsem_driver.stamps', 'vsem_driver.command_auth',
             'vsem_driver.protocol', 'vsem_driver.safety', 'vsem_driver.range_envelope',
+            'emg_ankle_control.profiles',
             'emg_ankle_control.bench.figures', 'emg_ankle_control.bench.model',
             'emg_ankle_control.bench.fit',
             'emg_ankle_control.cli.common', 'emg_ankle_control.cli.calibrate',
@@ -70,7 +71,10 @@ ROS_CLIS = {
     'bag_runtime': 'the rclpy side of bag_play / bag_record (QoS, message classes)',
     'closed_loop': 'starts the graph (scripts/start_graph.sh) and enables the driver through '
                    'its service',
-    'wait_for_nodes': 'an rclpy participant that waits for the graph\'s nodes',
+    'wait_for_nodes': 'an rclpy participant that waits for the graph\'s nodes and brings a '
+                      'lifecycle node up',
+    'graph_check': 'reads the nodes\' declared parameters from their modules (rclpy nodes) '
+                   'and opens the device\'s CAN bus',
 }
 #: The modules shared by both sides whose functions may import ROS on demand, for the ROS side
 #: (their module body imports none: the child check): module -> what for.

@@ -19,6 +19,7 @@ from emg_ankle_msgs.srv import SetEnabled
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
+from emg_ankle_control import profiles
 from emg_ankle_control.bench.probe import CommandStream, FrameRecorder
 from vsem_driver import protocol as proto
 from vsem_driver.interface import (CONTROLLER_NODE, DRIVER_NODE, SERVICE_SET_ENABLED, SIM_NODE,
@@ -32,10 +33,9 @@ QOS = STREAM_QOS.profile()
 PROBE_NODE = 'vsem_test_probe'
 # s the graph is left to finish discovery after it is connected (Vsem.wait_ready)
 DISCOVERY_SETTLE_S = 1.0
-# ``vsem_sim_node`` arguments of the closed-loop tests: the user's leg holds the prosthesis near
-# the intact angle (weight-bearing task), firmly: the intact sit-to-stand angle reaches 0.27 rad,
-# the driver's range of motion ends at 0.35 rad
-COUPLING = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
+# ``vsem_sim_node`` arguments of the closed-loop tests: the simulated person of the demo and the
+# benchmark stands on the prosthesis (config/sim/person.yaml)
+COUPLING = ('--params-file', str(CONFIG / profiles.SIMULATED_PERSON))
 
 
 class Vsem:
@@ -53,10 +53,11 @@ class Vsem:
         assert match, graph.log('server')
         self.url = match.group(1)
         graph.start('vsem_driver', SIM_NODE, '--ros-args', '--params-file',
-                    str(CONFIG / 'vsem_sim.yaml'), '-p', f'can_channel:={self.url}', *sim_args)
+                    str(CONFIG / profiles.SIMULATED_DEVICE), '-p', f'can_channel:={self.url}',
+                    *sim_args)
         # the test probe publishes commands too: it is an allowed command publisher
         graph.start('vsem_driver', DRIVER_NODE, '--ros-args', '--params-file',
-                    str(CONFIG / 'vsem_driver.yaml'), '-p', f'can_channel:={self.url}',
+                    str(CONFIG / profiles.SIMULATOR.driver), '-p', f'can_channel:={self.url}',
                     '-p', f'allowed_command_publishers:=[{CONTROLLER_NODE},{PROBE_NODE}]',
                     *driver_args)
         self.recorder = FrameRecorder(self.url)

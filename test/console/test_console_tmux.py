@@ -31,10 +31,12 @@ from pathlib import Path
 
 import psutil
 import pytest
+import yaml
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
 
+from emg_ankle_control import profiles
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import parameters
 from rosgraph import CONFIG, ROOT, RosGraph, next_domain_id
@@ -66,7 +68,7 @@ class Session:
         self.params = tmp / 'msk_params.yaml'
         # MVC values far from what the calibration finds, so that writing them shows
         parameters.write_yaml(parameters.replace(
-            parameters.load_yaml(CONFIG / 'msk_params_synthetic_subject.yaml'),
+            parameters.load_yaml(CONFIG / profiles.MODEL_SYNTHETIC_SUBJECT),
             **{'emg.mvc_dorsiflexor': 1e-3, 'emg.mvc_plantarflexor': 1e-3}), self.params)
         self.socket = f'emg-ankle-console-test-{os.getpid()}'
         self.socket_path: Path | None = None
@@ -101,9 +103,7 @@ class Session:
              '--log-dir', str(self.tmp / f'graph_{self.starts}'),
              '--set', 'emg_acquisition_node:source:=file',
              '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
-             '--set', 'msk_node:torque_scale:=0.1',
-             '--set', 'vsem_sim_node:human_coupling_stiffness:=2000.0',
-             '--set', 'vsem_sim_node:human_coupling_damping:=20.0'],
+             '--set', 'msk_node:torque_scale:=0.1'],
             env=env, stdout=open(self.log, 'w'), stderr=subprocess.STDOUT,
             start_new_session=True)
         assert self.spin_until(lambda: 'graph up' in self.log.read_text()), self.evidence()
@@ -213,7 +213,11 @@ def test_screen_shows_live_values(session):
     rate = session.wait_screen('one', r'/ankle/torque_command\s+(\d+\.\d) /s')
     first = session.wait_screen('one', MODEL_TORQUE).group(1)
     session.wait_screen('one', rf'\* model\s+(?!{re.escape(first)})[+-]\d+\.\d+')
-    session.wait_screen('one', r'range of motion \[-0\.52, \+0\.35\], soft margin 0\.10')
+    limits = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_text())[
+        'vsem_driver_node']['ros__parameters']['safety']
+    session.wait_screen('one', re.escape(
+        f'range of motion [{limits["min_ankle_angle"]:+.2f}, {limits["max_ankle_angle"]:+.2f}], '
+        f'soft margin {limits["soft_limit_margin"]:.2f}'))
     session.wait_screen('one', r'tibialis_anterior\s+quality: ok')
     session.wait_screen('one', r'EMG stamp -> torque command here: \d+\.\d ms')
     assert float(rate.group(1)) > 0, screen

@@ -19,6 +19,7 @@ import yaml
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from sensor_msgs.msg import JointState
+from emg_ankle_control import profiles
 from vsem_harness import CONFIG, QOS
 
 from vsem_driver import protocol as proto
@@ -26,14 +27,19 @@ from vsem_driver import interface, safety
 
 pytestmark = pytest.mark.timeout(60)
 
-DRIVER = yaml.safe_load((CONFIG / 'vsem_driver.yaml').read_text())
+DRIVER = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_text())
 LIMITS = safety.SafetyLimits(**DRIVER['vsem_driver_node']['ros__parameters']['safety'])
 WATCHDOG = LIMITS.command_timeout
-SIM = yaml.safe_load((CONFIG / 'vsem_sim.yaml').read_text())['vsem_sim_node']['ros__parameters']
+SIM = yaml.safe_load((CONFIG / profiles.SIMULATED_DEVICE).read_text())['vsem_sim_node'][
+    'ros__parameters']
 JOINT_STIFFNESS = SIM['model']['joint_stiffness']
-# A stiff grip of the user (human coupling toward an intact angle of 0) keeps the ankle inside
-# its range of motion while the motor pushes hard.
-GRIP = ('-p', 'human_coupling_stiffness:=2000.0', '-p', 'human_coupling_damping:=20.0')
+END_STOP_MAX = SIM['model']['end_stop_max']
+PERSON = yaml.safe_load((CONFIG / profiles.SIMULATED_PERSON).read_text())['vsem_sim_node'][
+    'ros__parameters']
+# The simulated person standing on the prosthesis (intact ankle at 0 rad), and a person holding
+# it firmly there while the motor pushes max_torque (config/sim/person_firm_grip.yaml).
+WORN = ('--params-file', str(CONFIG / profiles.SIMULATED_PERSON))
+GRIP = WORN + ('--params-file', str(CONFIG / profiles.SIMULATED_PERSON_FIRM_GRIP))
 
 
 def assert_torque_frames_within_limits(vsem) -> None:
@@ -238,46 +244,57 @@ def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
     assert_torque_frames_within_limits(vsem)
 
 
-@pytest.mark.parametrize('push', [20.0, -20.0])
-def test_soft_range_of_motion_holds_a_push_into_the_wall(vsem, push):
-    """A free foot pushed toward a limit, the push ramped in over 1 s and held 3 s (statically
-    20 / 40 = 0.5 rad, beyond it): it enters the virtual wall and never leaves the range of
-    motion unguarded. Either the wall holds it inside, with no fault; or the loop's round trip
-    exceeded what the wall tolerates (15 ms, test_safety: the loopback bus's p99 is about 10 ms
-    on a busy 2-core machine, with longer bursts) and the hard range of motion latches, the safe
-    state follows and only zero torque goes out after it. The line printed says which.
-    """
-    start = enable_and_stream(vsem, lambda t: push * min(t, 1.0), seconds=4.0)
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('worn', [False, True], ids=['free_foot', 'worn'])
+@pytest.mark.parametrize('toward', [1.0, -1.0], ids=['dorsiflexion', 'plantarflexion'])
+def test_the_wall_holds_max_torque_toward_each_limit(vsem_factory, worn, toward):
+    """A step to ``max_torque`` toward one end of the range, held 10 s, on the free foot and on
+    the simulated person standing still (intact ankle at 0): the envelope of the range of motion
+    keeps the ankle off the hard limit, so nothing latches and the motor is never disabled."""
+    vsem = vsem_factory(sim_args=WORN if worn else ())
+    if worn:
+        vsem.publish_intact(0.0, 0.0, 0.0)
+    start = enable_and_stream(vsem, lambda t: toward * LIMITS.max_torque if t >= 0.2 else 0.0,
+                              seconds=10.0)
     states = vsem.recorder.of(proto.DeviceState, start)
-    limit = LIMITS.max_ankle_angle if push > 0 else LIMITS.min_ankle_angle
-    wall = limit - math.copysign(LIMITS.soft_limit_margin, push)
-    deepest = max(f.angle for _, f in states) if push > 0 else min(f.angle for _, f in states)
-    assert abs(deepest) > abs(wall), f'never reached the wall: {deepest:.3f} rad'
-    crossings = [t for t, f in states if abs(f.angle) >= abs(limit)]
-    if not crossings:
-        print(f'\nsoft wall held a {push:+g} N*m push at {deepest:.3f} rad')
-        state = vsem.last_state()
-        assert state.driver_fault_bits == 0 and not state.safe_state, state.fault_text
-    else:
-        print(f'\nsoft wall passed at {deepest:.3f} rad under a {push:+g} N*m push: hard limit')
-        assert vsem.spin_until(lambda: vsem.first_safe_state_after(crossings[0]) is not None,
-                               2.0), vsem.evidence(crossings[0])
-        assert vsem.spin_until(lambda: vsem.last_state().driver_fault_bits
-                               & interface.FAULT_RANGE_OF_MOTION, 2.0), vsem.evidence(start)
-        t_safe = vsem.first_safe_state_after(crossings[0])
-        assert all(f.torque == 0.0 for _, f in vsem.torque_frames(t_safe))
+    angles = np.array([f.angle for _, f in states])
+    limit = LIMITS.max_ankle_angle if toward > 0 else LIMITS.min_ankle_angle
+    nearest = angles.max() if toward > 0 else angles.min()
+    print(f'\nnearest approach to the {limit:+g} rad limit: {nearest:+.3f} rad '
+          f'({abs(limit - nearest):.3f} rad left), final {angles[-1]:+.3f} rad')
+    assert abs(nearest) < abs(limit), vsem.evidence(start)
+    enabled = min(t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable)
+    assert not [t for t, f in vsem.recorder.of(proto.EnableCommand, enabled) if not f.enable], \
+        vsem.evidence(start)
+    assert vsem.last_state().driver_fault_bits == 0, vsem.last_state().fault_text
+    assert vsem.last_state().enabled
     assert_torque_frames_within_limits(vsem)
 
 
-def test_range_of_motion_violation_by_external_torque(vsem):
+@pytest.mark.parametrize('worn', [False, True], ids=['free_foot', 'worn'])
+def test_at_the_hard_limit_the_ankle_goes_limp_onto_its_end_stop(vsem_factory, worn):
+    """An external torque (a load on the person's side, beyond what the person and the wall
+    hold) pushes the ankle past the hard limit: the range of motion latches and the motor goes
+    limp (docs/safety.md, "At the ends of the range"): zero torque, the device's motor off, the
+    ankle resting on the device's end stop, enable refused until it is back inside."""
+    vsem = vsem_factory(sim_args=WORN if worn else ())
+    if worn:
+        vsem.publish_intact(0.0, 0.0, 0.0)
     enable_and_stream(vsem, lambda t: 0.0, seconds=0.2)
-    # beyond what the wall holds (its spring gives 20 N*m at the limit, the foot 14)
-    vsem.publish_external(4 * JOINT_STIFFNESS * LIMITS.max_ankle_angle)
+    coupling = PERSON['human_coupling_stiffness'] if worn else 0.0
+    load = 1.1 * (JOINT_STIFFNESS + coupling) * END_STOP_MAX   # beyond the end stop unopposed
+    vsem.publish_external(load)
     assert vsem.spin_until(lambda: any(
         f.angle > LIMITS.max_ankle_angle for _, f in vsem.recorder.of(proto.DeviceState)), 5)
     t_fault = min(t for t, f in vsem.recorder.of(proto.DeviceState)
                   if f.angle > LIMITS.max_ankle_angle)
     assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_RANGE_OF_MOTION)
+    vsem.spin(1.0)
+    limp = [f for _, f in vsem.recorder.of(proto.DeviceStatus, t_fault + 0.5)]
+    assert limp and not any(f.enabled for f in limp)
+    resting = [f.angle for _, f in vsem.recorder.of(proto.DeviceState, t_fault + 0.5)]
+    assert max(resting) - min(resting) < 0.005                   # at rest
+    assert END_STOP_MAX - 0.005 < np.median(resting) < END_STOP_MAX + 0.01   # on the end stop
     response = vsem.set_enabled(True)
     assert not response.success and 'outside' in response.message
     vsem.publish_external(0.0)

@@ -19,13 +19,15 @@ import time
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from emg_ankle_msgs.msg import AnkleTorque
+from emg_ankle_control import profiles
 from rosgraph import CONFIG, DRIVER_PARAMETERS, PROBE_QOS
 from rosgraph import SCHEDULING, TICK, WATCHDOG  # noqa: F401 (the suite's bounds, re-exported)
 
 from vsem_driver import protocol as proto
 from vsem_driver.safety import SafetyLimits
 
-SIM = yaml.safe_load((CONFIG / 'vsem_sim.yaml').read_text())['vsem_sim_node']['ros__parameters']
+SIM = yaml.safe_load((CONFIG / profiles.SIMULATED_DEVICE).read_text())['vsem_sim_node'][
+    'ros__parameters']
 LIMITS = SafetyLimits(**DRIVER_PARAMETERS['safety'])
 HOST_HEARTBEAT_TIMEOUT = SIM['host_heartbeat_timeout']
 STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
@@ -47,8 +49,8 @@ def record_time(case: str, seconds: float, bound: float) -> None:
 def controller_args(*extra: str) -> tuple[str, ...]:
     """The controller nodes' arguments: the synthetic subject's model parameters (Table I with
     the MVC of the synthetic EMG the acquisition plays) and config/graph.yaml."""
-    return ('--ros-args', '--params-file', str(CONFIG / 'msk_params_synthetic_subject.yaml'),
-            '--params-file', str(CONFIG / 'graph.yaml'), *extra)
+    return ('--ros-args', '--params-file', str(CONFIG / profiles.MODEL_SYNTHETIC_SUBJECT),
+            '--params-file', str(CONFIG / profiles.SIMULATOR.graph), *extra)
 
 
 class ClosedLoop:

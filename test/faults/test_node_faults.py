@@ -15,6 +15,7 @@ from fault_loop import (CONTROLLERS, DRIVER_STATUS, HOST_HEARTBEAT_TIMEOUT, LIMI
                         STATUS_PERIOD, TICK, WATCHDOG, record_time)
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
+from emg_ankle_control import profiles
 from vsem_harness import CONFIG, PROBE_NODE
 
 from vsem_driver import protocol as proto
@@ -97,7 +98,7 @@ def test_driver_restarted_comes_back_in_the_safe_state(loop, repeat):
     vsem, graph = loop.vsem, loop.graph
     loop.kill('vsem_driver_node')
     graph.start('vsem_driver', 'vsem_driver_node', '--ros-args', '--params-file',
-                str(CONFIG / 'vsem_driver.yaml'), '-p', f'can_channel:={vsem.url}',
+                str(CONFIG / profiles.SIMULATOR.driver), '-p', f'can_channel:={vsem.url}',
                 '-p', f'allowed_command_publishers:=[msk_node,{PROBE_NODE}]',
                 '-p', 'autostart:=false', name='vsem_driver_restarted')
     loop.expect_alive('vsem_driver_node')

@@ -8,11 +8,12 @@ import subprocess
 
 import pytest
 import yaml
+from emg_ankle_control import profiles
 from rosgraph import CONFIG, ROOT
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(480)]
-ACQUISITION = yaml.safe_load((CONFIG / 'graph.yaml').read_text())['emg_acquisition_node'][
-    'ros__parameters']
+ACQUISITION = yaml.safe_load((CONFIG / profiles.SIMULATOR.graph).read_text())[
+    'emg_acquisition_node']['ros__parameters']
 COMMAND_RATE = ACQUISITION['sample_rate'] / ACQUISITION['samples_per_packet']   # Hz
 
 

@@ -22,6 +22,7 @@ import pytest
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
+from emg_ankle_control import profiles
 from emg_ankle_control.bench.live import (HARDWARE, graph_processes, realtime_refusal,
                                           scheduling_of)
 from emg_ankle_control.topics import DRIVER_NODE, GRAPH_NODES
@@ -36,7 +37,8 @@ REALTIME_TEST_PRIORITY = 30
 
 
 def _start_controller(graph):
-    common = ('--ros-args', '--params-file', PARAMS, '--params-file', str(CONFIG / 'graph.yaml'))
+    common = ('--ros-args', '--params-file', PARAMS, '--params-file',
+              str(CONFIG / profiles.SIMULATOR.graph))
     graph.start('emg_ankle_control', 'msk_node', *common)
     graph.start('emg_ankle_control', 'activation_node', *common)
     graph.start('emg_ankle_control', 'emg_acquisition_node', *common)
@@ -108,9 +110,7 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
     log = open(tmp_path / 'start_graph.log', 'w')
     script = subprocess.Popen(
         ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
-         str(tmp_path / 'graph'),
-         '--set', 'vsem_sim_node:human_coupling_stiffness:=300.0',
-         '--set', 'vsem_sim_node:human_coupling_damping:=5.0'],
+         str(tmp_path / 'graph')],
         env=ros_graph.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         up = ros_graph.spin_until(

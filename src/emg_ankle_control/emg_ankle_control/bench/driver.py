@@ -33,6 +33,7 @@ from vsem_driver import protocol as proto
 from .. import resources
 from ..topics import (DRIVER_NODE, MSK_NODE, SERVICE_SET_ENABLED, SIM_NODE, STREAM_QOS,
                       TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, driver_name)
+from .. import profiles
 from .can_transport import driver_executable, start_bus_server
 from .live import DOMAIN_ENV, bench_domain, environment
 from .probe import PROTOCOL, CommandStream, FrameRecorder
@@ -41,8 +42,8 @@ from .probe import PROTOCOL, CommandStream, FrameRecorder
 PROBE_NODE = 'bench_driver_probe'
 #: The name of the bus server among the processes (CPU figures).
 SERVER = 'server'
-#: The parameter file of each node (config/), the configured device as the tests run it.
-CONFIG_FILES = {SIM_NODE: 'vsem_sim.yaml', DRIVER_NODE: 'vsem_driver.yaml'}
+#: The parameter file of each node (config/): the simulator profile, as the tests run it.
+CONFIG_FILES = {SIM_NODE: profiles.SIMULATED_DEVICE, DRIVER_NODE: profiles.SIMULATOR.driver}
 #: s the graph is left to finish its discovery once connected, and the longest wait for it.
 DISCOVERY_SETTLE_S = 1.0
 READY_TIMEOUT_S = 20.0

@@ -3,10 +3,8 @@
 Graph run: ``scripts/start_graph.sh --sim`` on a ROS domain of its own (loopback discovery):
 synthetic EMG acquisition -> activation -> MSK -> driver -> simulated VSeM over the loopback CAN
 bus, with ``--set`` for the sample rate and packet size, the driver's
-``publish_command_latency`` and a human coupling of the simulator (the simulated ankle follows the
-synthetic subject's intact ankle in sit-to-stand, so the task stays inside the driver's range of
-motion) and
-device / watchdog timeouts of 1 s (``BENCH_TIMEOUTS``). A probe
+``publish_command_latency``, the synthetic subject's sit-to-stand on the simulated person of
+``config/sim/person.yaml`` and device / watchdog timeouts of 1 s (``BENCH_TIMEOUTS``). A probe
 in this process subscribes:
 
 - ``/vsem_driver_node/command_latency`` (``Float64``): seconds from the ``AnkleTorque`` stamp
@@ -47,7 +45,7 @@ import numpy as np
 import psutil
 import yaml
 
-from .. import dds, resources
+from .. import dds, profiles, resources
 from ..topics import (DRIVER_NODE, EMG_ACQUISITION_NODE, GRAPH_NODES, SIM_NODE, STREAM_QOS,
                       TOPIC_COMMAND_LATENCY, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, driver_name,
                       stamp_to_ns)
@@ -63,18 +61,10 @@ HARDWARE = (SIM_NODE, BUS_SERVER)
 RELAY_STAGES = relay.STAGES
 #: The topic prefix of the bare relay chain (``relay --prefix``).
 RELAY_PREFIX = relay.DEFAULT_PREFIX
-#: Simulator settings of the benchmark: the prosthesis follows the intact ankle
-#: (docs/simulator.md, human coupling), as in the fault suite (test/vsem_harness.py COUPLING).
-SIM_COUPLING = {'human_coupling_stiffness': '2000.0', 'human_coupling_damping': '20.0',
-                'human_load_scale': '1.0'}
-#: The synthetic task of the benchmark, sit-to-stand (intact ankle 0.04-0.27 rad; standing on
-#: toes reaches -0.50 rad, next to the driver's -0.52), and a range of motion of +-0.6 rad: with
-#: the configured range (-0.52, +0.35 rad) 6 of 16 runs ended in a range-of-motion safe state,
-#: which stops the torque frames and leaves nothing to measure. The range-of-motion rule itself
-#: is tested in test/driver and test/faults.
-BENCH_TASK = {f'{EMG_ACQUISITION_NODE}:synthetic_task': 'sit_to_stand',
-              f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.min_ankle_angle': '-0.6',
-              f'{DRIVER_NODE}:{SAFETY_PARAMETER_GROUP}.max_ankle_angle': '0.6'}
+#: The synthetic task of the benchmark, sit-to-stand (intact ankle 0.04-0.27 rad), on the
+#: simulated person of config/sim/person.yaml, which start_graph.sh --sim passes: the one person
+#: of the demo and the tests, within the driver's configured range of motion.
+BENCH_TASK = {f'{EMG_ACQUISITION_NODE}:synthetic_task': 'sit_to_stand'}
 #: Device and watchdog timeouts of the benchmark, s (config: 0.1-0.2 s), and the longest wait for
 #: the command publisher's node name (0.5 s). A stall of a few hundred ms on a shared CPU would
 #: otherwise latch a fault and stop the torque frames for the rest of the run; with these, a
@@ -434,12 +424,9 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
 
 
 def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
-    """config/graph.yaml with the acquisition's sample rate and packet size, written to ``path``.
-
-    (A ``--set`` of these does not take effect: start_graph.sh passes it as ``-p``, which loses
-    against the node's own section of graph.yaml when msk_params.yaml's ``/**`` comes first.)
-    """
-    graph = yaml.safe_load((resources.config_dir() / 'graph.yaml').read_text())
+    """The simulator profile's graph file with the acquisition's sample rate and packet size,
+    written to ``path``."""
+    graph = yaml.safe_load((resources.config_dir() / profiles.SIMULATOR.graph).read_text())
     acquisition = graph[EMG_ACQUISITION_NODE]['ros__parameters']
     acquisition['sample_rate'] = float(rate)
     acquisition['samples_per_packet'] = int(samples_per_packet)
@@ -469,7 +456,6 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
                                    samples_per_packet)
     settings = {
         f'{DRIVER_NODE}:publish_command_latency': 'true',
-        **{f'{SIM_NODE}:{k}': v for k, v in SIM_COUPLING.items()},
         **BENCH_TASK,
         **BENCH_TIMEOUTS,
     }

@@ -10,8 +10,8 @@ of every graph topic into ``DIR/<trial>/recording``, ``bag_play`` of the trial (
 graph's subscribers), then recorder and graph stopped with SIGINT (and killed if they do not
 stop, also on errors and Ctrl-C), and the recording analysed with
 ``evaluation.closed_loop.analyse_recording``. Weight-bearing tasks run the closed loop (msk_node
-``angle_source=prosthesis``, the simulator's human coupling of ``config/vsem_sim_weight_bearing.yaml``); the seated task
-runs open loop (``angle_source=intact``, no coupling; paper Fig. 3). The raw-EMG trials are
+``angle_source=prosthesis``, the simulator's human coupling of ``config/sim/person.yaml``); the
+seated task runs open loop (``angle_source=intact``, no coupling; paper Fig. 3). The raw-EMG trials are
 normalised with MVC values calibrated offline from ``--mvc-bag`` (``model.emg.mvc_from_recording``,
 the function the activation node's ``~/calibrate_mvc`` service runs), written with the model
 parameters into ``DIR/params.yaml`` for the graph. Writes ``DIR/table3.md``, ``DIR/table3.json``
@@ -32,7 +32,7 @@ from typing import Sequence
 
 import yaml
 
-from emg_ankle_control import dds, resources
+from emg_ankle_control import dds, profiles, resources
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_play import load_messages
 from emg_ankle_control.evaluation import closed_loop as analysis
@@ -48,16 +48,15 @@ from vsem_driver.interface import (SAFETY_PARAMETER_GROUP, SERVICE_SET_ENABLED, 
 DEFAULT_PARAMS = 'fitted_subject06.yaml'
 DEFAULT_MVC_BAG = 'mvc_calibration'
 DEFAULT_BAGS = ('sit_to_stand', 'standing_on_toes')
-DRIVER_CONFIG = 'vsem_driver.yaml'
 
 #: Tasks without ground contact: open loop on the intact angle, no human coupling (Fig. 3).
 OPEN_LOOP_TASKS = ('seated',)
 #: The simulator's human coupling in the weight-bearing tasks (vsem_sim_node parameters of
-#: config/vsem_sim_weight_bearing.yaml, which start_graph.sh --sim passes; docs/simulator.md):
+#: config/sim/person.yaml, which start_graph.sh --sim passes; docs/simulator.md):
 #: the intact torque loads the prosthesis (s = 1) and the user steers it toward the intact
 #: posture through socket and ground (K_h, B_h); docs/closed_loop.md.
 def human_coupling() -> dict:
-    return yaml.safe_load((resources.config_dir() / 'vsem_sim_weight_bearing.yaml')
+    return yaml.safe_load((resources.config_dir() / profiles.SIMULATED_PERSON)
                           .read_text())[SIM_NODE]['ros__parameters']
 
 
@@ -184,11 +183,11 @@ MAX_TORQUE_SETTING = f'{DRIVER_NODE}:{safety_parameter("max_torque")}:='
 
 def driver_max_torque(settings: list[str]) -> float:
     """The driver's ``safety.max_torque``, N·m: the last ``--set`` of it, else
-    config/vsem_driver.yaml."""
+    the simulator profile's driver file."""
     for setting in reversed(settings):
         if setting.startswith(MAX_TORQUE_SETTING):
             return float(setting[len(MAX_TORQUE_SETTING):])
-    document = yaml.safe_load((resources.config_dir() / DRIVER_CONFIG).read_text())
+    document = yaml.safe_load((resources.config_dir() / profiles.SIMULATOR.driver).read_text())
     return float(document[DRIVER_NODE]['ros__parameters'][SAFETY_PARAMETER_GROUP]['max_torque'])
 
 

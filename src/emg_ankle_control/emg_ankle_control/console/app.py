@@ -35,7 +35,7 @@ from emg_ankle_control.topics import BAG_RECORD_NODE, EMG_CHANNELS
 
 REFRESH_S = 0.1
 PLOT_HEIGHT = 9
-TORQUE_RANGE = 120.0   # N*m, +- (the driver's default saturation, config/vsem_driver.yaml)
+TORQUE_RANGE = 120.0   # N*m, +- (the driver's default saturation, config/*/vsem_driver.yaml)
 BAR_WIDTH = 30
 RECORDER_START_S = 30.0   # longest wait for bag_record to come up before it is stopped
 

@@ -1,14 +1,21 @@
-# Settings of the emg_ankle_control nodes (the model parameters are in msk_params.yaml).
-# ROS 2 parameter file: `--ros-args --params-file config/graph.yaml`.
+# The device profile of the emg_ankle_control nodes: their settings on the prosthesis with a
+# person wearing it (docs/safety.md, "Profiles"); the model parameters are the person's, written
+# by `calibrate` or the console. scripts/start_graph.sh without --sim reads this file and no other.
+# The EMG source is the user's choice on the command line (--emg-source lsl: the amplifier);
+# start_graph.sh refuses the synthetic and file sources on the device unless --bench-emg says it
+# is a bench test.
+# ROS 2 parameter file: `--ros-args --params-file config/device/graph.yaml`.
 emg_acquisition_node:
   ros__parameters:
-    source: synthetic            # synthetic | file | lsl
+    # source: not set here. The user names it: start_graph.sh --emg-source lsl (the amplifier).
+    # Unnamed, the node's default is the synthetic subject, which the device path refuses (and
+    # synthetic / file only with --bench-emg): the device never runs on a source nobody chose.
     channel_names: [tibialis_anterior, gastrocnemius_medialis]
     samples_per_packet: 10       # samples per channel per message: 10 = 100 packets/s at 1 kHz
                                  # (1 works, but needs ~1.3 cores for the graph: README, Decisions)
-    loop: true                   # start again at the end of a synthetic / file recording
+    loop: false                  # a bench recording plays once, then the watchdog stops the motor
     rate_factor: 1.0             # file / synthetic replay speed (1 = real time)
-    publish_intact: true         # also publish the recording's intact-side angle / torque
+    publish_intact: false        # no intact side on the device
     start_after_subscribers: 0   # synthetic / file: start once /emg/raw has this many subscribers
     start_after_intact_subscribers: 0  # ... and /intact/joint_states this many (0 .. 100)
     synthetic_task: standing_on_toes   # sit_to_stand | standing_on_toes | squatting | seated

@@ -1,0 +1,49 @@
+# The simulator profile of the emg_ankle_control nodes (docs/safety.md, "Profiles"): their
+# settings with the simulated VSeM; the model parameters are in msk_params*.yaml. It has every
+# setting of config/device/graph.yaml; the ones that differ, and why (test/test_profiles.py
+# checks that this list is exactly the difference):
+#   emg_acquisition_node.source: the virtual subject plays without an amplifier (the device
+#     profile sets none: the user names it, --emg-source)
+#   emg_acquisition_node.loop: the demo and the tests play the virtual subject's trial again
+#   emg_acquisition_node.publish_intact: the simulated person follows the intact ankle
+# ROS 2 parameter file: `--ros-args --params-file config/sim/graph.yaml`.
+emg_acquisition_node:
+  ros__parameters:
+    source: synthetic            # synthetic | file | lsl
+    channel_names: [tibialis_anterior, gastrocnemius_medialis]
+    samples_per_packet: 10       # samples per channel per message: 10 = 100 packets/s at 1 kHz
+                                 # (1 works, but needs ~1.3 cores for the graph: README, Decisions)
+    loop: true                   # start again at the end of a synthetic / file recording
+    rate_factor: 1.0             # file / synthetic replay speed (1 = real time)
+    publish_intact: true         # also publish the recording's intact-side angle / torque
+    start_after_subscribers: 0   # synthetic / file: start once /emg/raw has this many subscribers
+    start_after_intact_subscribers: 0  # ... and /intact/joint_states this many (0 .. 100)
+    synthetic_task: standing_on_toes   # sit_to_stand | standing_on_toes | squatting | seated
+    synthetic_seed: 1
+    sample_rate: 1000.0          # Hz, synthetic source only (100 .. 4000)
+    file_path: ''                # file source: CSV, OpenSim .sto/.mot, OpenSim trial folder or bag
+    file_emg: auto               # file source: auto (raw for CSV, envelopes for OpenSim) | raw | envelope
+    lsl_stream_name: ''          # lsl source: stream name (empty: first stream of lsl_stream_type)
+    lsl_stream_type: EMG
+    lsl_channel_indices: [0, 1]  # lsl source: indices of the TA and GAS channels
+    lsl_resolve_timeout: 10.0    # s
+    allow_fault_injection: false # tests only: accept EMG faults on ~/inject_fault (never on a device in use)
+
+activation_node:
+  ros__parameters:
+    dorsiflexor_channel: tibialis_anterior
+    plantarflexor_channel: gastrocnemius_medialis
+    input: auto                  # auto (follow is_envelope) | raw | envelope
+    clock_jump_tolerance: 0.25   # s, EMG stamps further off than this count as a clock jump
+    quality:                     # raw-EMG watch (emg_ankle_control/model/emg_quality.py), on /diagnostics
+      window: 0.2                # s, flat-line run length; time constant of the other indicators
+      flat_level: 0.0000001      # V, every |x[k] - x[k-1]| below for window s: electrode off
+      saturation_level: 0.01     # V, |x| at or beyond: saturated (more than 5 % of samples)
+      mains_frequency: 50.0      # Hz (60 in the Americas)
+      mains_fraction: 0.5        # mains-band power above this fraction of the power > 20 Hz
+
+msk_node:
+  ros__parameters:
+    angle_source: prosthesis     # prosthesis (/prosthesis/state, closed loop) | intact (/intact/joint_states)
+    angle_sync: latest           # latest | stamp (pair each EMG sample with the angle of its time)
+    max_angle_age: 0.05          # s; an older angle means no torque command (driver watchdog takes over)
