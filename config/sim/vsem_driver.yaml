@@ -37,6 +37,7 @@ vsem_driver_node:
       motor_enable_timeout: 0.5             # s
       soft_limit_margin: 0.07               # rad, the envelope near each end (docs/safety.md)
       soft_limit_reserve: 0.02              # rad
+      soft_limit_taper: 0.05                # rad
       soft_limit_hold_torque: 25.0          # N*m
       soft_limit_hysteresis: 0.1            # rad
       soft_limit_min_speed: 1.0             # rad/s

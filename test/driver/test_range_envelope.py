@@ -31,8 +31,9 @@ def test_mid_range_at_walking_speeds_everything_goes_through():
 
 
 def test_a_weight_bearing_ankle_at_rest_outside_the_wall_keeps_its_full_torque():
-    """Standing on the toes near the plantarflexion limit: the whole torque toward it."""
-    angle = LIMITS.min_ankle_angle + LIMITS.soft_limit_margin + 0.01
+    """At rest outside the wall and its taper (7 deg from the plantarflexion limit): the whole
+    torque toward it."""
+    angle = LIMITS.min_ankle_angle + LIMITS.soft_limit_margin + LIMITS.soft_limit_taper + 0.01
     assert envelope_at(angle).bounds()[0] == -TOP
 
 
@@ -44,7 +45,10 @@ def test_the_hold_tapers_to_zero_at_the_reserve_and_pushes_back_beyond(sign):
     def toward(distance):
         low, high = envelope_at(limit - sign * distance).bounds()
         return high if sign > 0 else -low
-    assert toward(LIMITS.soft_limit_margin) == TOP
+    assert toward(LIMITS.soft_limit_margin + LIMITS.soft_limit_taper) == pytest.approx(TOP)
+    assert toward(LIMITS.soft_limit_margin + LIMITS.soft_limit_taper / 2) == \
+        pytest.approx((TOP + LIMITS.soft_limit_hold_torque) / 2)
+    assert toward(LIMITS.soft_limit_margin) == pytest.approx(LIMITS.soft_limit_hold_torque)
     assert toward(LIMITS.soft_limit_margin - 1e-6) == \
         pytest.approx(LIMITS.soft_limit_hold_torque, abs=1e-2)
     assert toward(LIMITS.soft_limit_reserve + width / 2) == \
@@ -128,8 +132,13 @@ def test_max_torque_toward_a_limit_never_reaches_it(shape, sign, person, round_t
     assert approach.margin(LIMITS, sign) > 0.0
 
 
-def test_a_free_foot_held_against_the_wall_comes_to_rest():
-    approach = wall_rig.run(wall_rig.ramp_command(TOP), 10.0, LIMITS, 0.006, jitter=0.003)
+@pytest.mark.parametrize('shape', ['step', 'ramp'])
+@pytest.mark.parametrize('person', [None, PERSON], ids=['free', 'worn'])
+def test_an_ankle_held_against_the_wall_comes_to_rest(shape, person):
+    """No relaxation cycle: the cut torque returns without throwing the ankle at the wall again
+    (a loaded ankle meets no step of the torque allowed: the taper outside the margin)."""
+    command = (wall_rig.step_command if shape == 'step' else wall_rig.ramp_command)(TOP)
+    approach = wall_rig.run(command, 10.0, LIMITS, 0.006, jitter=0.003, coupling=person)
     assert approach.final_swing < 0.01
 
 

@@ -17,7 +17,8 @@ limit (the latch, :mod:`~vsem_driver.safety`). It is fed every device state fram
   not thrown at the limit again, a foot that swings back regains its torque.
 - **Hold.** Within ``soft_limit_margin`` of the limit the torque toward it is at most
   ``soft_limit_hold_torque``, tapering to zero at ``soft_limit_reserve`` and pushing back
-  beyond it. The taper follows an approach at once and a retreat only once the ankle has gone
+  beyond it; over ``soft_limit_taper`` outside the margin it falls from ``max_torque`` to the
+  hold torque, so that a loaded ankle meets no step of the torque it may have. The taper follows an approach at once and a retreat only once the ankle has gone
   back by ``soft_limit_hysteresis``: a free foot held against the wall comes to rest instead of
   oscillating on it (the loop's delay makes a stiff wall ring).
 - **Outside** both it lets everything through: a weight-bearing ankle at rest near a limit
@@ -48,6 +49,7 @@ class EnvelopeLimits(Protocol):
     max_ankle_angle: float
     soft_limit_margin: float
     soft_limit_reserve: float
+    soft_limit_taper: float
     soft_limit_hold_torque: float
     soft_limit_hysteresis: float
     soft_limit_min_speed: float
@@ -124,14 +126,17 @@ class RangeEnvelope:
             max(distance - limits.soft_limit_reserve, 0.0) / limits.soft_limit_stop_time
 
     def hold_torque(self, distance: float) -> float:
-        """The taper: torque allowed toward a limit at ``distance`` (rad) from it, N*m
-        (``max_torque`` outside the wall, negative beyond ``soft_limit_reserve``)."""
+        """The taper: torque allowed toward a limit at ``distance`` (rad) from it, N*m:
+        ``max_torque`` beyond ``soft_limit_margin + soft_limit_taper``, down to
+        ``soft_limit_hold_torque`` at the margin, to zero at ``soft_limit_reserve``, negative
+        beyond it."""
         limits = self.limits
-        if distance >= limits.soft_limit_margin:
+        margin, hold = limits.soft_limit_margin, limits.soft_limit_hold_torque
+        if distance >= margin + limits.soft_limit_taper:
             return limits.max_torque
-        inside = distance - limits.soft_limit_reserve
-        width = limits.soft_limit_margin - limits.soft_limit_reserve
-        return limits.soft_limit_hold_torque * inside / width
+        if distance >= margin:
+            return hold + (limits.max_torque - hold) * (distance - margin) / limits.soft_limit_taper
+        return hold * (distance - limits.soft_limit_reserve) / (margin - limits.soft_limit_reserve)
 
     def _judge(self, end: _End, distance: float, speed: float, acceleration: float,
                dt: float) -> None:

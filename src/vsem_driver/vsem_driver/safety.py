@@ -73,10 +73,13 @@ class SafetyLimits:
         Longest time after the motor was enabled (mode ``ACTIVE``) during which a status frame
         may still report it off (frames already on their way), s; later such a frame means the
         device switched its motor off (its host-heartbeat timeout) or never enabled it.
-    soft_limit_margin, soft_limit_reserve, soft_limit_hold_torque, soft_limit_hysteresis : float
-        The wall inside each end of the range (rad, rad, N*m, rad): within ``margin`` of a hard
+    soft_limit_margin, soft_limit_reserve, soft_limit_taper, soft_limit_hold_torque : float
+        The wall inside each end of the range (rad, rad, rad, N*m): within ``margin`` of a hard
         limit the torque toward it is at most ``hold_torque``, tapering to zero at ``reserve``;
-        the taper follows a retreat only beyond ``hysteresis`` (:mod:`.range_envelope`).
+        over ``taper`` outside the margin it falls from ``max_torque`` to ``hold_torque``
+        (:mod:`.range_envelope`).
+    soft_limit_hysteresis : float
+        The taper follows an approach at once and a retreat only beyond this, rad.
     soft_limit_min_speed, soft_limit_stop_time, soft_limit_lookahead : float
         The approach speed allowed toward a limit, ``min_speed + max(d - reserve, 0) /
         stop_time`` (rad/s, s), judged ``lookahead`` (s) ahead; faster cuts the torque toward it.
@@ -127,6 +130,10 @@ class SafetyLimits:
         0.02, 'rad', 0.0, 0.5,
         'distance from the hard limit at which the torque toward it is zero (pushed back '
         'beyond), rad')
+    soft_limit_taper: float = bounded(
+        0.05, 'rad', 0.0, 0.5,
+        'width outside soft_limit_margin over which the torque allowed toward an end falls from '
+        'max_torque to soft_limit_hold_torque, rad', low_inclusive=False)
     soft_limit_hold_torque: float = bounded(
         25.0, 'N*m', 0.0, 500.0,
         'most torque toward an end at the inner edge of its wall, N*m', low_inclusive=False)
@@ -181,9 +188,10 @@ class SafetyLimits:
                 f'soft_limit_hold_torque = {self.soft_limit_hold_torque:g} N*m is outside (0, '
                 f'max_torque = {self.max_torque:g}] N*m')
         half_range = (self.max_ankle_angle - self.min_ankle_angle) / 2
-        if self.soft_limit_margin >= half_range:
+        if self.soft_limit_margin + self.soft_limit_taper >= half_range:
             raise SafetyLimitsError(
-                f'soft_limit_margin = {self.soft_limit_margin:g} rad is outside (0, '
+                f'soft_limit_margin + soft_limit_taper = '
+                f'{self.soft_limit_margin + self.soft_limit_taper:g} rad is outside (0, '
                 f'{half_range:g}) rad: the walls would meet (half the range of motion)')
         longest = max(self.command_timeout, self.device_heartbeat_timeout, self.state_timeout)
         if self.ride_through_max_stall <= longest:
