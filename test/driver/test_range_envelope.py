@@ -8,7 +8,7 @@ import wall_rig
 from vsem_driver import interface
 from vsem_driver.range_envelope import RangeEnvelope
 from vsem_driver.safety import SafetyLimits
-from vsem_driver.sim_model import HumanCoupling
+from vsem_driver.sim_model import HumanCoupling, IntactJoint
 
 LIMITS = SafetyLimits()
 TOP = LIMITS.max_torque
@@ -91,19 +91,25 @@ def test_an_accelerating_approach_is_cut_before_it_is_too_fast():
     assert envelope.bounds()[1] <= 0.0
 
 
-def test_a_cut_torque_comes_back_at_the_release_rate_only_while_not_approaching():
-    speed = envelope_at(0.0).allowed_speed(LIMITS.max_ankle_angle) + 1.0
-    envelope = envelope_at(0.0, speed)
-    assert envelope.bounds()[1] < 0.0
-    t = 5 * FRAME
-    for _ in range(50):                       # still approaching, slowly: nothing comes back
+@pytest.mark.parametrize('distance, comes_back', [
+    (LIMITS.soft_limit_margin + LIMITS.soft_limit_taper, False),   # near: only at rest
+    (0.3, True),                                                   # far: also approaching slowly
+])
+def test_a_cut_torque_comes_back_at_the_release_rate(distance, comes_back):
+    angle = LIMITS.max_ankle_angle - distance
+    envelope = envelope_at(angle, envelope_at(angle).allowed_speed(distance) + 1.0)
+    assert envelope.bounds()[1] < 0.0                    # cut, and braked
+    t = 4 * FRAME                                        # envelope_at's last frame
+    slowly = 0.05 * envelope.allowed_speed(distance)
+    for _ in range(50):                                  # approaching slowly
         t += FRAME
-        envelope.update(t, 0.0, 0.5)
-    assert envelope.bounds()[1] == pytest.approx(0.0)
-    for _ in range(50):                       # at rest: back at the release rate
+        envelope.update(t, angle, slowly)
+    back = LIMITS.soft_limit_release_rate * 50 * FRAME
+    assert envelope.bounds()[1] == pytest.approx(back if comes_back else 0.0)
+    for _ in range(50):                                  # at rest: back at the release rate
         t += FRAME
-        envelope.update(t, 0.0, 0.0)
-    assert envelope.bounds()[1] == pytest.approx(LIMITS.soft_limit_release_rate * 50 * FRAME)
+        envelope.update(t, angle, 0.0)
+    assert envelope.bounds()[1] == pytest.approx(back * (2 if comes_back else 1))
 
 
 def test_a_burst_of_frames_a_lagging_reader_delivers_at_once_cuts_nothing():
@@ -132,14 +138,30 @@ def test_max_torque_toward_a_limit_never_reaches_it(shape, sign, person, round_t
     assert approach.margin(LIMITS, sign) > 0.0
 
 
-@pytest.mark.parametrize('shape', ['step', 'ramp'])
-@pytest.mark.parametrize('person', [None, PERSON], ids=['free', 'worn'])
-def test_an_ankle_held_against_the_wall_comes_to_rest(shape, person):
+@pytest.mark.parametrize('shape, person', [('step', None), ('step', PERSON), ('ramp', PERSON)],
+                         ids=['step-free', 'step-worn', 'ramp-worn'])
+@pytest.mark.parametrize('sign', [1.0, -1.0], ids=['dorsi', 'plantar'])
+def test_an_ankle_held_against_the_wall_comes_to_rest(shape, person, sign):
     """No relaxation cycle: the cut torque returns without throwing the ankle at the wall again
-    (a loaded ankle meets no step of the torque allowed: the taper outside the margin)."""
-    command = (wall_rig.step_command if shape == 'step' else wall_rig.ramp_command)(TOP)
+    (a loaded ankle meets no step of the torque allowed: the taper outside the margin). A free
+    foot under a command ramped to max_torque may cycle below the wall instead at some round
+    trips (docs/safety.md)."""
+    command = (wall_rig.step_command if shape == 'step' else wall_rig.ramp_command)(sign * TOP)
     approach = wall_rig.run(command, 10.0, LIMITS, 0.006, jitter=0.003, coupling=person)
-    assert approach.final_swing < 0.01
+    assert approach.faults == 0 and approach.final_swing < 0.01
+
+
+def test_a_loaded_ankle_pushed_suddenly_keeps_its_torque_while_it_moves_on_slowly():
+    """A person rising from a chair: the model asks for 40 N*m of plantarflexion at once while
+    the ankle goes on plantarflexing slowly with the intact one (0.1 rad/s), far from the limit.
+    The sudden acceleration may cut the torque toward that end; it comes back, and the
+    prosthesis gives the 40 N*m for the rest of the movement."""
+    def intact(t):
+        return IntactJoint(0.25 - 0.1 * max(0.0, t - 0.5), -0.1 if t > 0.5 else 0.0, 0.0)
+    approach = wall_rig.run(wall_rig.step_command(-40.0, at=0.5), 3.5, LIMITS, 0.006,
+                            jitter=0.003, coupling=PERSON, intact=intact)
+    assert approach.faults == 0
+    assert all(torque == pytest.approx(-40.0) for t, torque in approach.sent if t >= 1.0)
 
 
 def test_beyond_the_round_trip_it_tolerates_a_free_foot_step_latches_the_hard_limit():

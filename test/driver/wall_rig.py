@@ -26,6 +26,7 @@ class Approach(NamedTuple):
     faults: int           # the supervisor's latched faults at the end
     final_angle: float    # rad
     final_swing: float    # rad, max - min of the angle over the last 0.5 s
+    sent: list            # (t, torque reference the device holds), every step
 
     def margin(self, limits: SafetyLimits, sign: float) -> float:
         """Distance (rad) left to the hard limit toward ``sign`` (+1: dorsiflexion)."""
@@ -44,11 +45,13 @@ def ramp_command(torque: float, seconds: float = 1.0) -> Callable[[float], float
 
 def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits = SafetyLimits(),
         round_trip: float = 0.002, jitter: float = 0.0, coupling: HumanCoupling | None = None,
-        seed: int = 0) -> Approach:
+        seed: int = 0,
+        intact: Callable[[float], IntactJoint] = lambda t: IntactJoint(0.0, 0.0, 0.0)
+        ) -> Approach:
     """Drive the simulated foot with ``command(t)`` (N*m) through the supervisor for ``seconds``.
 
-    ``coupling``: the person standing still on the prosthesis (intact ankle at 0 rad, no
-    torque); None: the free foot.
+    ``coupling``: the person on the prosthesis, following the intact ankle ``intact(t)``
+    (standing still at 0 rad by default); None: the free foot.
     """
     rng = random.Random(seed)
     supervisor = SafetySupervisor(limits, 0.0)
@@ -59,7 +62,7 @@ def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits 
     assert granted, reason
     sim = SimulatedVsem(SimParameters())
     step = sim.parameters.step
-    intact = IntactJoint(0.0, 0.0, 0.0) if coupling is not None else None
+    worn = coupling is not None
     coupling = coupling or HumanCoupling()
     to_driver: list[tuple[float, int, float, float]] = []
     to_device: list[tuple[float, int, float, bool]] = []
@@ -67,13 +70,14 @@ def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits 
     reference, enabled = 0.0, False
     highest = lowest = 0.0
     tail: list[float] = []
+    sent: list[tuple[float, float]] = []
 
     def delayed(t: float) -> float:
         return t + round_trip / 2 + rng.random() * jitter
 
     for k in range(1, int(seconds / step)):
         t = k * step
-        sim.step(reference, enabled, coupling=coupling, intact=intact)
+        sim.step(reference, enabled, coupling=coupling, intact=intact(t) if worn else None)
         order += 1
         if k % STATE_PERIOD_STEPS == 0:
             measured = sim.measure()
@@ -91,9 +95,10 @@ def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits 
         while to_device and to_device[0][0] <= t:
             _, _, reference, enabled = heapq.heappop(to_device)
         highest, lowest = max(highest, sim.angle), min(lowest, sim.angle)
+        sent.append((t, reference if enabled else 0.0))
         if t > seconds - 0.5:
             tail.append(sim.angle)
-    return Approach(highest, lowest, supervisor.faults, sim.angle, max(tail) - min(tail))
+    return Approach(highest, lowest, supervisor.faults, sim.angle, max(tail) - min(tail), sent)
 
 
 def worst_case_table(round_trips=(0.002, 0.006, 0.012, 0.020), jitter: float = 0.003) -> str:
@@ -118,5 +123,34 @@ def worst_case_table(round_trips=(0.002, 0.006, 0.012, 0.020), jitter: float = 0
     return '\n'.join(rows)
 
 
+def rest_sweep(round_trips=(0.002, 0.006, 0.012), seeds=range(4), jitter: float = 0.003) -> str:
+    """docs/safety.md's count: the runs of :func:`worst_case_table`'s cases, with several jitter
+    seeds, whose ankle does not come to rest (a swing over 0.01 rad in the last 0.5 s) or that
+    latch the hard limit."""
+    limits = SafetyLimits()
+    person = HumanCoupling(stiffness=300.0, damping=5.0, load_scale=1.0)
+    lines, runs, worst = [], 0, float('inf')
+    for shape, make in (('step', step_command), ('1 s ramp', ramp_command)):
+        for sign, end in ((1.0, 'dorsiflexion'), (-1.0, 'plantarflexion')):
+            for worn in (False, True):
+                for rt in round_trips:
+                    for seed in seeds:
+                        runs += 1
+                        approach = run(make(sign * limits.max_torque), 10.0, limits, rt, jitter,
+                                       person if worn else None, seed)
+                        margin = approach.margin(limits, sign)
+                        worst = min(worst, margin)
+                        if approach.faults or approach.final_swing > 0.01:
+                            lines.append(f'{shape} toward {end}, '
+                                         f'{"worn" if worn else "free foot"}, '
+                                         f'{1e3 * rt:g} ms, seed {seed}: faults {approach.faults}, '
+                                         f'swing {approach.final_swing:.3f} rad, '
+                                         f'{margin:.3f} rad left')
+    lines.append(f'{runs} runs, {len(lines)} not at rest or latched; least distance left to the '
+                 f'hard limit {worst:.3f} rad')
+    return '\n'.join(lines)
+
+
 if __name__ == '__main__':
-    print(worst_case_table())
+    import sys
+    print(rest_sweep() if '--sweep' in sys.argv[1:] else worst_case_table())

@@ -13,8 +13,11 @@ limit (the latch, :mod:`~vsem_driver.safety`). It is fed every device state fram
   away, slow near the limit. A speed above it, predicted ``soft_limit_lookahead`` ahead with the
   measured acceleration, cuts the torque toward that end to zero at once, and the part above the
   allowed speed is braked with ``soft_limit_damping``. The cut torque comes back at
-  ``soft_limit_release_rate`` only while the ankle is not moving toward that end: a free foot is
-  not thrown at the limit again, a foot that swings back regains its torque.
+  ``soft_limit_release_rate`` while the ankle is not moving toward that end, and, far from the
+  limit (beyond the wall, its taper and the hysteresis), while it approaches at less than a
+  tenth of the allowed speed: a free foot is not thrown at the limit again, a foot that swings
+  back regains its torque, and so does a loaded ankle that a sudden push accelerated for a
+  moment (a person rising from a chair) while it goes on moving slowly toward that end.
 - **Hold.** Within ``soft_limit_margin`` of the limit the torque toward it is at most
   ``soft_limit_hold_torque``, tapering to zero at ``soft_limit_reserve`` and pushing back
   beyond it; over ``soft_limit_taper`` outside the margin it falls from ``max_torque`` to the
@@ -40,6 +43,12 @@ from typing import Protocol
 ACCELERATION_FRAMES = 3
 # The device's state frame period when none is given, s (the protocol's 500 Hz).
 STATE_PERIOD_S = 0.002
+# Far from a limit (beyond the wall, its taper and the hysteresis) a cut torque comes back also
+# while the ankle approaches slower than this share of the allowed speed: a loaded ankle that a
+# sudden push accelerated for a moment (a person rising from a chair) and that goes on moving
+# slowly toward that end regains its torque; near the limit only an ankle at rest or moving away
+# does (a free foot is not thrown at the wall again).
+FAR_RELEASE_SPEED = 0.1
 
 
 class EnvelopeLimits(Protocol):
@@ -96,6 +105,8 @@ class RangeEnvelope:
         self._upper = _End(limits.max_torque)
         self._lower = _End(limits.max_torque)
         self._velocities: deque[float] = deque(maxlen=ACCELERATION_FRAMES + 1)
+        self._far = (limits.soft_limit_margin + limits.soft_limit_taper
+                     + limits.soft_limit_hysteresis)
         self._t: float | None = None
 
     def bounds(self) -> tuple[float, float]:
@@ -145,7 +156,7 @@ class RangeEnvelope:
         allowed = self.allowed_speed(distance)
         if speed + max(acceleration, 0.0) * limits.soft_limit_lookahead > allowed:
             end.allowance = 0.0
-        elif speed <= 0.0:
+        elif speed <= 0.0 or (distance > self._far and speed <= FAR_RELEASE_SPEED * allowed):
             end.allowance = min(top, end.allowance + limits.soft_limit_release_rate * dt)
         end.taper_distance = min(distance, max(end.taper_distance,
                                                distance - limits.soft_limit_hysteresis))
