@@ -92,7 +92,7 @@ def test_an_accelerating_approach_is_cut_before_it_is_too_fast():
 
 
 @pytest.mark.parametrize('distance, comes_back', [
-    (LIMITS.soft_limit_margin + LIMITS.soft_limit_taper, False),   # near: only at rest
+    (LIMITS.soft_limit_margin + LIMITS.soft_limit_taper / 2, False),   # near: only at rest
     (0.3, True),                                                   # far: also approaching slowly
 ])
 def test_a_cut_torque_comes_back_at_the_release_rate(distance, comes_back):

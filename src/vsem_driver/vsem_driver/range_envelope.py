@@ -14,8 +14,8 @@ limit (the latch, :mod:`~vsem_driver.safety`). It is fed every device state fram
   measured acceleration, cuts the torque toward that end to zero at once, and the part above the
   allowed speed is braked with ``soft_limit_damping``. The cut torque comes back at
   ``soft_limit_release_rate`` while the ankle is not moving toward that end, and, far from the
-  limit (beyond the wall, its taper and the hysteresis), while it approaches at less than a
-  tenth of the allowed speed: a free foot is not thrown at the limit again, a foot that swings
+  limit (beyond the wall and its taper), while it approaches at less than a tenth of the allowed
+  speed: a free foot is not thrown at the limit again, a foot that swings
   back regains its torque, and so does a loaded ankle that a sudden push accelerated for a
   moment (a person rising from a chair) while it goes on moving slowly toward that end.
 - **Hold.** Within ``soft_limit_margin`` of the limit the torque toward it is at most
@@ -43,7 +43,7 @@ from typing import Protocol
 ACCELERATION_FRAMES = 3
 # The device's state frame period when none is given, s (the protocol's 500 Hz).
 STATE_PERIOD_S = 0.002
-# Far from a limit (beyond the wall, its taper and the hysteresis) a cut torque comes back also
+# Far from a limit (beyond the wall and its taper) a cut torque comes back also
 # while the ankle approaches slower than this share of the allowed speed: a loaded ankle that a
 # sudden push accelerated for a moment (a person rising from a chair) and that goes on moving
 # slowly toward that end regains its torque; near the limit only an ankle at rest or moving away
@@ -105,8 +105,7 @@ class RangeEnvelope:
         self._upper = _End(limits.max_torque)
         self._lower = _End(limits.max_torque)
         self._velocities: deque[float] = deque(maxlen=ACCELERATION_FRAMES + 1)
-        self._far = (limits.soft_limit_margin + limits.soft_limit_taper
-                     + limits.soft_limit_hysteresis)
+        self._far = limits.soft_limit_margin + limits.soft_limit_taper
         self._t: float | None = None
 
     def bounds(self) -> tuple[float, float]:
