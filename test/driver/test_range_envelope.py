@@ -169,3 +169,29 @@ def test_beyond_the_round_trip_it_tolerates_a_free_foot_step_latches_the_hard_li
     too late; the hard range of motion latches (the safe state follows)."""
     approach = wall_rig.run(wall_rig.step_command(TOP), 2.0, LIMITS, 0.020, jitter=0.003)
     assert approach.faults & interface.FAULT_RANGE_OF_MOTION
+
+
+def test_torque_frames_come_with_the_state_frames_only_while_the_envelope_clips():
+    """Near a limit a command the envelope allows goes out with the commands alone; one it
+    clips is sent again on every state frame, as the bound moves."""
+    from vsem_driver.safety import SafetySupervisor
+    angle = LIMITS.max_ankle_angle - LIMITS.soft_limit_margin - LIMITS.soft_limit_taper / 2
+    supervisor = SafetySupervisor(LIMITS, 0.0, FRAME)
+    t = 0.0
+    for _ in range(5):
+        supervisor.on_device_heartbeat(t)
+        supervisor.on_device_state(t, angle, 0.0)
+        t += FRAME
+    supervisor.on_device_status(t, True, 0)
+    assert supervisor.request_enable(t)[0]
+    low, high = supervisor.torque_bounds
+    for command, clipped in ((high / 2, False), (high + 20.0, True)):
+        for _ in range(50):          # the rate limit has reached the command (or the bound)
+            t += FRAME
+            supervisor.on_device_heartbeat(t)
+            supervisor.on_device_state(t, angle, 0.0)
+            supervisor.on_command(t, command, age=0.005)
+        t += FRAME
+        output = supervisor.on_device_state(t, angle, 0.0)
+        assert output.torque_frame is clipped
+        assert output.torque_to_send == pytest.approx(min(command, high))

@@ -284,7 +284,7 @@ class SafetySupervisor:
         self._angle: float | None = None
         self._velocity = 0.0
         self._envelope = RangeEnvelope(limits, state_period)
-        self._wall_in_use = False            # the envelope bound the torque last sent
+        self._wall_in_use = False            # the envelope clips the command
         # (fault bit, text, onset) of the stall being ridden through
         self._stall: tuple[int, str, float] | None = None
         self._stall_onsets: deque[float] = deque()
@@ -420,7 +420,7 @@ class SafetySupervisor:
         limited = self._sent_torque + min(max(target - self._sent_torque, -max_step), max_step)
         low, high = self._envelope.bounds()
         self._sent_torque = min(max(limited, low), high)
-        self._wall_in_use = self._sent_torque != limited or self._envelope.binding()
+        self._wall_in_use = not low <= target <= high
         self._sent_t = t
 
     # -- events ------------------------------------------------------------------------------
@@ -469,9 +469,9 @@ class SafetySupervisor:
         """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s).
 
         Outside the range of motion: latched. Every frame updates the envelope of the range of
-        motion; while it binds (and on the first frame after) the torque is recomputed and a
-        torque frame is due (``torque_frame``), so the envelope acts at the state rate, not only
-        the command rate.
+        motion; while it clips the command, or the torque sent is outside it, the torque is
+        recomputed and a torque frame is due (``torque_frame``), so the envelope acts at the
+        state rate, not only the command rate.
         """
         self._state_t = t
         self._angle = angle
@@ -483,8 +483,9 @@ class SafetySupervisor:
                         f'ankle angle = {angle:.3f} rad is outside the range of motion '
                         f'[{limits.min_ankle_angle:g}, {limits.max_ankle_angle:g}] rad')
         self._check_timeouts(t)
+        low, high = self._envelope.bounds()
         if self.mode is Mode.ACTIVE and self._faults == 0 and \
-                (self._envelope.binding() or self._wall_in_use):
+                (self._wall_in_use or not low <= self._sent_torque <= high):
             self._send_limited(t)
             return self._output(torque_frame=True)
         return self._output()
