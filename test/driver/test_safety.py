@@ -674,3 +674,32 @@ def test_invariants_under_random_events(sequence):
         else:
             assert output.torque_to_send == 0.0
             last_sent, last_sent_t = 0.0, t
+
+
+def test_state_and_heartbeat_frames_are_dated_by_when_the_device_sent_them():
+    """A reader that lags the bus delivers frames late: the timeouts run from their bus time
+    (``sent``), so the lag never lengthens the time the motor runs on a silent device."""
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.1)
+    lag = 0.06
+    t_last_sent = t - lag   # the device's last frames, read ``lag`` late
+    supervisor.on_device_heartbeat(t, sent=t_last_sent)
+    supervisor.on_device_state(t, 0.0, 0.0, sent=t_last_sent)
+    output = supervisor.on_command(t, 5.0, age=0.005)
+    assert output.enable
+    t_silent = t_last_sent + LIMITS.state_timeout + TICK   # before the arrival + state_timeout
+    output = supervisor.on_command(t_silent, 5.0, age=0.005)
+    assert_stalled(output)
+    assert 'no device state frame' in output.stall
+
+
+def test_the_totals_count_every_stall_and_latch_whatever_the_window():
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.05)
+    t += LIMITS.command_timeout + 2 * TICK
+    assert_stalled(supervisor.tick(t))
+    t = run_commands(supervisor, t, 0.05)
+    supervisor.on_command(t + TICK, math.nan)
+    assert (supervisor.stalls_total, supervisor.faults_latched_total) == (1, 1)
+    granted, _ = supervisor.request_enable(t + 2 * TICK)
+    assert granted and (supervisor.stalls_total, supervisor.faults_latched_total) == (1, 1)

@@ -55,13 +55,15 @@ from .interface import (
     ANKLE_JOINT, COMMAND_PUBLISHERS_SEPARATOR, CONTROLLER_NODE, DRIVER_NODE, DRIVER_STATUS_NAME,
     EVENT_QOS, KEY_COMMAND_PUBLISHERS, KEY_COMMANDED_TORQUE, KEY_COMMANDS_AUTHENTICATED,
     KEY_DEVICE_ENABLED, KEY_DEVICE_FAULTS, KEY_DRIVER_FAULTS, KEY_MESSAGES_DROPPED_UNPUBLISHED,
-    KEY_STALE_COMMANDS_DROPPED, KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, KEY_STALLS_IN_WINDOW,
+    KEY_FAULTS_LATCHED_TOTAL, KEY_STALE_COMMANDS_DROPPED, KEY_STALE_COMMANDS_DROPPED_AFTER_STALL,
+    KEY_STALLS_IN_WINDOW, KEY_STALLS_TOTAL,
     SERVICE_SET_ENABLED, STREAM_QOS, TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
     TOPIC_PROSTHESIS_JOINT_STATES, TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_joint_state,
     SAFETY_PARAMETER_GROUP, describe_faults, ns_to_stamp, safety_parameter, stamp_age_s,
     stamp_to_ns)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
+from .reader_timing import GcPauses, timing_text, timing_values
 from .runtime import run_node
 from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .session import DeviceSession, Report, fault_text, stall_text
@@ -160,6 +162,7 @@ class VsemDriverNode(LifecycleNode):
         self._autostart_timer = None
         self._active = False
         self._next_diagnostics = 0.0
+        self._gc_pauses = GcPauses().install()
 
         topics = {'state': (ProsthesisState, TOPIC_PROSTHESIS_STATE, STREAM_QOS),
                   'joint': (JointState, TOPIC_PROSTHESIS_JOINT_STATES, STREAM_QOS),
@@ -294,6 +297,7 @@ class VsemDriverNode(LifecycleNode):
     def destroy_node(self):
         self._release()
         self._relay.stop()   # the safe state's last messages go out before the node goes
+        self._gc_pauses.remove()
         super().destroy_node()
 
     def _on_relay_lost(self, reason: str) -> None:
@@ -317,6 +321,7 @@ class VsemDriverNode(LifecycleNode):
             self.destroy_timer(self._tick_timer)
             self._tick_timer = None
         self._reader.stop()
+        print(timing_text(self._reader.lag, self._gc_pauses), flush=True)
         with self._lock:
             bus = self._session.close()
         try:
@@ -468,9 +473,9 @@ class VsemDriverNode(LifecycleNode):
 
     # -- frames (reader thread; under the lock) --------------------------------------------
     def _on_frame(self, message: can.Message) -> None:
-        now = time.monotonic()
+        now, wall = time.monotonic(), time.time()   # the frame is dated by its bus timestamp
         with self._lock:
-            report = self._session.on_frame(now, message)
+            report = self._session.on_frame(now, message, wall)
             self._report(report)
         if report.state_frame:
             self._publish_state()
@@ -549,7 +554,11 @@ class VsemDriverNode(LifecycleNode):
             KeyValue(key=KEY_STALLS_IN_WINDOW, value=str(self._supervisor.stalls_in_window)),
             KeyValue(key=KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, value=str(
                 self._supervisor.stale_commands_dropped)),
-        ]
+            KeyValue(key=KEY_STALLS_TOTAL, value=str(self._supervisor.stalls_total)),
+            KeyValue(key=KEY_FAULTS_LATCHED_TOTAL,
+                     value=str(self._supervisor.faults_latched_total)),
+        ] + [KeyValue(key=key, value=value) for key, value in timing_values(
+            self._reader.lag if self._reader is not None else None, self._gc_pauses)]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]

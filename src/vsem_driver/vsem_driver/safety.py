@@ -288,6 +288,8 @@ class SafetySupervisor:
         # (fault bit, text, onset) of the stall being ridden through
         self._stall: tuple[int, str, float] | None = None
         self._stall_onsets: deque[float] = deque()
+        self.stalls_total = 0          # stalls ridden through since this supervisor began
+        self.faults_latched_total = 0  # latches of a fault bit not latched before
         self.stale_commands_dropped = 0      # commands queued during a stall, never sent
         self._device_fault_bits = 0
         self._device_fault_text = ''
@@ -333,6 +335,7 @@ class SafetySupervisor:
             # first out: the fault that took the device to the safe state stays named first
             self._text = f'{self._text}{THEN_FAULT}{text}' if self._faults else text
             self._faults |= bit
+            self.faults_latched_total += 1
         self.mode = Mode.DISABLED
         self._sent_torque = 0.0
         self._stall = None
@@ -402,6 +405,7 @@ class SafetySupervisor:
                              f'(ride_through_count = {limits.ride_through_count}), latched')
             return
         self._stall_onsets.append(t)
+        self.stalls_total += 1
         self._switch_off()
         self.mode = Mode.STALLED
         self._sent_torque = 0.0
@@ -465,15 +469,18 @@ class SafetySupervisor:
             return self._output(torque_frame=True)
         return self._output()
 
-    def on_device_state(self, t: float, angle: float, velocity: float) -> TorqueOutput:
-        """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s).
+    def on_device_state(self, t: float, angle: float, velocity: float,
+                        sent: float | None = None) -> TorqueOutput:
+        """An encoder state frame: ankle angle (rad, clinical) and velocity (rad/s), read at
+        ``t`` and sent by the device at ``sent`` (None: at ``t``): ``state_timeout`` runs from
+        ``sent``.
 
         Outside the range of motion: latched. Every frame updates the envelope of the range of
         motion; while it clips the command, or the torque sent is outside it, the torque is
         recomputed and a torque frame is due (``torque_frame``), so the envelope acts at the
         state rate, not only the command rate.
         """
-        self._state_t = t
+        self._state_t = t if sent is None else min(t, sent)
         self._angle = angle
         self._velocity = velocity
         self._envelope.update(t, angle, velocity)
@@ -532,9 +539,10 @@ class SafetySupervisor:
             self._off_unreported = False
         return self.tick(t)
 
-    def on_device_heartbeat(self, t: float) -> TorqueOutput:
-        """A device heartbeat frame."""
-        self._heartbeat_t = t
+    def on_device_heartbeat(self, t: float, sent: float | None = None) -> TorqueOutput:
+        """A device heartbeat frame, read at ``t`` and sent at ``sent`` (None: at ``t``):
+        ``device_heartbeat_timeout`` runs from ``sent``."""
+        self._heartbeat_t = t if sent is None else min(t, sent)
         return self.tick(t)
 
     def on_can_error(self, t: float, text: str, bus_closed: bool = False,

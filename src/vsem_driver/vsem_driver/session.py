@@ -20,6 +20,7 @@ import can
 
 from . import protocol as proto
 from .interface import describe_faults
+from .reader_timing import sent_at
 from .safety import SafetySupervisor, TorqueOutput
 
 
@@ -81,9 +82,13 @@ class DeviceSession:
         return bus
 
     # -- frames in ---------------------------------------------------------------------------
-    def on_frame(self, now: float, message: can.Message) -> Report:
+    def on_frame(self, now: float, message: can.Message, wall: float | None = None) -> Report:
         """A CAN message from the bus: an error frame, a malformed or foreign frame (CAN fault)
-        or a device frame (to the supervisor)."""
+        or a device frame (to the supervisor).
+
+        ``wall`` (``time.time()`` at ``now``) dates the state and heartbeat frames by their bus
+        timestamp (:func:`~vsem_driver.reader_timing.sent_at`), so that a reader that lags the
+        bus does not make the device look fresher than it is; None: by ``now``."""
         supervisor = self.supervisor
         if message.is_error_frame:
             return self.apply(now, supervisor.on_can_error(now, error_frame_text(message)))
@@ -98,9 +103,10 @@ class DeviceSession:
             self._device_counters.clear()   # resynchronise on the next frames
             return self.apply(now, supervisor.on_can_error(now, f'malformed frame: {error}'))
         self._device_counters[type(frame)] = frame.counter
+        sent = now if wall is None else sent_at(now, wall, message.timestamp)
         if isinstance(frame, proto.DeviceState):
             self.state = frame
-            output = supervisor.on_device_state(now, frame.angle, frame.velocity)
+            output = supervisor.on_device_state(now, frame.angle, frame.velocity, sent=sent)
         elif isinstance(frame, proto.DeviceLoadcell):
             self.loadcell = frame
             output = supervisor.tick(now)
@@ -110,7 +116,7 @@ class DeviceSession:
                 now, frame.enabled, frame.fault_bits,
                 self.protocol.describe_device_faults(frame.fault_bits), frame.host_timeout)
         else:
-            output = supervisor.on_device_heartbeat(now)
+            output = supervisor.on_device_heartbeat(now, sent=sent)
         return self.apply(now, output) + Report(
             state_frame=isinstance(frame, proto.DeviceState))
 

@@ -31,6 +31,7 @@ from .interface import (EVENT_QOS, SIM_NODE, STREAM_QOS, TOPIC_EXTERNAL_TORQUE,
                         TOPIC_INTACT_JOINT_STATES, TOPIC_SIM_INJECT_FAULT, ankle_sample)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
+from .reader_timing import FrameLag, GcPauses, timing_text
 from .runtime import NodeConfigurationError, run_node
 from .sim_model import (FaultInjection, HumanCoupling, IntactJoint, SimParameterError,
                         SimParameters, SimulatedDevice, SimulatedVsem)
@@ -85,6 +86,8 @@ class VsemSimNode(Node):
         # owned by the device thread
         self._device = SimulatedDevice(self._protocol, model, params['host_heartbeat_timeout'])
         self._bus_failed = False
+        self._lag = FrameLag()   # of the host frames, as the device thread reads them
+        self._gc_pauses = GcPauses().install()
 
         self.create_subscription(Float64, TOPIC_EXTERNAL_TORQUE, self._on_external_torque,
                                  STREAM_QOS.profile())
@@ -177,6 +180,7 @@ class VsemSimNode(Node):
                 return
             if message is None:
                 return
+            self._lag.add(time.time(), message.timestamp)
             try:
                 rejected = self._device.on_host_message(now, message, faults)
             except proto.ProtocolError as error:
@@ -209,6 +213,9 @@ class VsemSimNode(Node):
     def destroy_node(self):
         self._stop.set()
         self._thread.join(2.0)
+        self._gc_pauses.remove()
+        # printed, not published: this process makes no DDS write (the device thread would wait)
+        print(timing_text(self._lag, self._gc_pauses), flush=True)
         try:
             self._bus.shutdown()
         except can.CanError as error:

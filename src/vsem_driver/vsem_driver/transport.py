@@ -21,12 +21,15 @@ import logging
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 from urllib.parse import urlparse
 
 import can
 from can_remote import RemoteBus, RemoteServer
 from can_remote.websocket import WebsocketClosed
+
+from .reader_timing import FrameLag
 
 LOOPBACK_HOST = '127.0.0.1'
 #: Name of the virtual channel the loopback server's clients share.
@@ -118,7 +121,8 @@ class BusReader:
 
     Unlike ``can.Notifier`` it stops at the first bus error (after calling ``on_error`` once):
     a closed or failed bus is reported, never spun on. Error frames (``is_error_frame``) are
-    passed to ``on_frame`` like any frame; the caller decides what they mean.
+    passed to ``on_frame`` like any frame; the caller decides what they mean. ``lag`` measures
+    how late each frame reaches this thread (:class:`~vsem_driver.reader_timing.FrameLag`).
     """
 
     def __init__(self, bus: can.BusABC, on_frame: Callable[[can.Message], None],
@@ -128,6 +132,7 @@ class BusReader:
         self._on_error = on_error
         self._stop = threading.Event()
         self.failed = False
+        self.lag = FrameLag()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -141,6 +146,7 @@ class BusReader:
                     self._on_error(error)
                 return
             if message is not None and not self._stop.is_set():
+                self.lag.add(time.time(), message.timestamp)
                 self._on_frame(message)
 
     def stop(self, timeout: float = 2.0) -> None:
