@@ -17,8 +17,8 @@ import pytest
 
 from emg_ankle_control.bench import figures as bench_figures
 from emg_ankle_control.bench import fit, live, model
-from emg_ankle_control.bench.figures import Figure, Results
-from rosgraph import next_domain_id, without_sys_nice
+from emg_ankle_control.bench.figures import Figure, Results, source_revision
+from rosgraph import ROOT, next_domain_id, without_sys_nice
 
 FIGURE_KEYS = {'name', 'value', 'unit', 'target', 'met', 'note'}
 
@@ -31,17 +31,34 @@ def test_figure_meets_its_target_and_the_json_has_the_schema(tmp_path):
     figures = [Figure('a', 3.0, 'ms', '<= 2'), Figure('b', 1500.0, 'x', '>= 1000'),
                Figure('c', float('nan'), 'ms', '<= 2'), Figure('d', 1.0, 'ratio')]
     assert [f.met for f in figures] == [False, True, None, None]
-    results = Results({'quick': True})
+    results = Results({'quick': True}, revision=source_revision(ROOT))
     results.add(figures)
     results.write(tmp_path / 'results.json')
-    data = json.loads((tmp_path / 'results.json').read_text())
-    assert {'date', 'machine', 'settings', 'figures'} <= set(data)
+    runs = json.loads((tmp_path / 'results.json').read_text())['runs']
+    assert len(runs) == 1
+    data = runs[0]
+    assert {'commit', 'dirty', 'date', 'machine', 'settings', 'figures'} <= set(data)
+    assert data['commit'] == subprocess.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'],
+                                            capture_output=True, text=True).stdout.strip()
     assert data['machine']['nproc'] >= 1 and data['machine']['cpu_model']
     assert [set(entry) for entry in data['figures']] == [FIGURE_KEYS] * 4
     assert [entry['met'] for entry in data['figures']] == [False, True, None, None]
     assert data['figures'][2]['value'] is None
     table = bench_figures.table(figures)
     assert table.count('\n') == 5 and '**no**' in table and 'n/a' in table
+
+
+def test_a_run_is_added_to_the_stored_runs_the_old_format_included(tmp_path):
+    path = tmp_path / 'results.json'
+    old = {'date': '2026-12-18T11:51:50+00:00', 'machine': {'nproc': 2}, 'settings': {},
+           'figures': [], 'details': {}}
+    path.write_text(json.dumps(old))
+    Results({'quick': True}, revision={'commit': 'abc', 'dirty': False}).write(path)
+    Results({'quick': False}, revision={'commit': 'def', 'dirty': True}).write(path)
+    runs = json.loads(path.read_text())['runs']
+    assert [run['commit'] for run in runs] == [None, 'abc', 'def']
+    assert runs[0]['date'] == old['date'] and runs[2]['dirty'] is True
+    assert not (tmp_path / 'results.json.partial').exists()
 
 
 def test_model_figures_are_all_computed():
@@ -87,6 +104,11 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
     assert set(live.GRAPH_NODES) | set(live.HARDWARE) == set(graph.cpu)
     assert len(bare.cpu) == len(live.RELAY_STAGES)
     assert bare.frames > 0
+    # the driver and the simulator print their reader timing when the graph stops
+    assert set(graph.reader_timing) == {live.DRIVER_NODE, live.SIM_NODE}, graph.reader_timing
+    for timing in graph.reader_timing.values():
+        assert timing['frames_read'] > 0 and 0.0 <= timing['reader_lag_p99_ms'] \
+            <= timing['reader_lag_max_ms'], timing
     # normal scheduling: every process of both runs says so in the summary
     for run in (graph, bare):
         assert set(run.scheduling) == set(run.cpu)
@@ -96,14 +118,15 @@ def test_live_runs_measure_latency_loss_and_cpu(tmp_path):
     runs = {key: graph if key.startswith('graph') else bare for key in keys}
     figures = live.figures_from_runs(runs)
     names = [f.name for f in figures]
-    assert len(names) == len(set(names)) == 2 * 12 + 3
+    assert len(names) == len(set(names)) == 2 * 16 + 3
     runs.update(graph_10_realtime=graph, bare_10_realtime=bare)
     names = [f.name for f in live.figures_from_runs(runs)]
-    assert len(names) == len(set(names)) == 3 * 12 + 3
+    assert len(names) == len(set(names)) == 3 * 16 + 3
     assert 'live.x10_realtime.overhead_p99_graph_over_bare' in names
     assert {f.name for f in figures if f.target} >= {
         'live.x1.latency_p99', 'live.x1.latency_max', 'live.x1.overhead_p99_graph_over_bare',
-        'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99'}
+        'live.x1.cpu_graph', 'live.x1.lost_emg_packets', 'live.x10.latency_p99',
+        'live.x1.reader_lag_p99_driver', 'live.x1.reader_lag_max_simulator'}
     bare_only = [f for f in figures if 'bare_chain' in f.name]
     assert not _not_finite(bare_only)
 

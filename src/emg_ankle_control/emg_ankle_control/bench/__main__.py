@@ -25,8 +25,10 @@ def command(quick: bool, live_seconds: float, scaling_seconds: float, only: tupl
             output: Path, progress=lambda text: print(text, file=sys.stderr, flush=True)) -> int:
     """Run the ``only`` sections and write ``output``; returns the exit status (0)."""
     settings = {'quick': quick, 'live_seconds': live_seconds, 'scaling_seconds': scaling_seconds,
-                'sections': list(only), 'load_average_at_start': list(os.getloadavg())}
-    results = bench_figures.Results(settings)
+                'sections': list(only), 'load_average_at_start': list(os.getloadavg()),
+                'scheduling': bench_figures.scheduling_of(os.getpid())}
+    results = bench_figures.Results(settings, revision=bench_figures.source_revision(
+        resources.explicit_root() or Path.cwd()))
     started = time.monotonic()
     if 'model' in only:
         progress('model: batch, streaming, scaling')
@@ -50,9 +52,12 @@ def command(quick: bool, live_seconds: float, scaling_seconds: float, only: tupl
     results.write(output)
     print(bench_figures.table(results.figures))
     machine = bench_figures.machine()
-    print(f'\n{machine["nproc"]} CPUs, {machine["cpu_model"]}; load average at start '
-          f'{settings["load_average_at_start"][0]:.1f}; {results.settings["wall_time_s"]:.0f} s;'
-          f' written to {output}')
+    commit = results.revision['commit']
+    source = (f'commit {commit[:7]}{" with uncommitted changes" if results.revision["dirty"] else ""}'
+              if commit else 'no git commit')
+    print(f'\n{source}; {machine["nproc"]} CPUs, {machine["cpu_model"]}; load average at start '
+          f'{settings["load_average_at_start"][0]:.1f}; {settings["scheduling"]}; '
+          f'{results.settings["wall_time_s"]:.0f} s; added to {output}')
     return 0
 
 

@@ -1,10 +1,13 @@
 """Benchmark figures: one measured value with its unit and target, the table and the JSON file.
 
-``bench/results.json`` holds ``{"machine": {...}, "date": ..., "settings": {...},
-"figures": [{"name", "value", "unit", "target", "met", ...}, ...]}``: ``target`` is a string
-such as ``">= 1000"`` (or null for a figure that is only reported), ``met`` is true / false
-against it (null without a target, or when the value could not be measured: NaN is written as
-null).
+``bench/results.json`` holds ``{"runs": [run, ...]}``, oldest first: a run is added to the file
+and the earlier runs are kept. A run is ``{"commit", "dirty", "date", "machine", "settings",
+"figures": [{"name", "value", "unit", "target", "met", ...}, ...], "details"}``: ``commit`` is
+the checkout's ``git`` commit (null outside a git checkout, and for the one run stored before
+commits were recorded), ``dirty`` whether its files differed from that commit; ``target`` is a
+string such as ``">= 1000"`` (or null for a figure that is only reported), ``met`` is true /
+false against it (null without a target, or when the value could not be measured: NaN is
+written as null).
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import math
 import operator
 import os
 import platform
+import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -73,6 +77,47 @@ def machine() -> dict:
             'system': f'{platform.system()} {platform.release()}'}
 
 
+def scheduling_of(pid: int) -> str:
+    """The scheduling policy of process ``pid``: ``SCHED_FIFO <priority>``, ``SCHED_OTHER``, ...;
+    '' for one that has ended."""
+    try:
+        policy = os.sched_getscheduler(pid)
+        priority = os.sched_getparam(pid).sched_priority
+    except OSError:
+        return ''
+    name = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR',
+            os.SCHED_BATCH: 'SCHED_BATCH', os.SCHED_IDLE: 'SCHED_IDLE'}.get(policy, str(policy))
+    return f'{name} {priority}' if priority else name
+
+
+def source_revision(root: Path) -> dict:
+    """``{"commit": sha or None, "dirty": bool or None}`` of the git checkout at ``root``."""
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(['git', '-C', str(root), *args], capture_output=True,
+                                  text=True, timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+    commit = git('rev-parse', 'HEAD')
+    if commit is None:
+        return {'commit': None, 'dirty': None}
+    status = git('status', '--porcelain', '--untracked-files=no')
+    return {'commit': commit, 'dirty': None if status is None else bool(status)}
+
+
+def stored_runs(path: str | Path) -> list[dict]:
+    """The runs stored in ``path`` (none if it does not exist); a file of the format before
+    runs were kept (one run, no commit) is one run with ``commit`` null."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = json.loads(path.read_text())
+    if 'runs' in data:
+        return list(data['runs'])
+    return [{'commit': None, 'dirty': None, **data}]
+
+
 @dataclass
 class Results:
     """Figures of one benchmark run, with the machine, date and settings."""
@@ -84,15 +129,22 @@ class Results:
     def add(self, figures: list[Figure]) -> None:
         self.figures.extend(figures)
 
+    revision: dict = field(default_factory=lambda: {'commit': None, 'dirty': None})
+
     def as_json(self) -> dict:
-        return {'date': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
+        return {**self.revision,
+                'date': datetime.datetime.now().astimezone().isoformat(timespec='seconds'),
                 'machine': machine(), 'settings': self.settings,
                 'figures': [f.as_json() for f in self.figures], 'details': self.details}
 
     def write(self, path: str | Path) -> None:
+        """Add this run to the runs stored in ``path`` (written atomically)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(clean(self.as_json()), indent=2, allow_nan=False) + '\n')
+        runs = stored_runs(path) + [clean(self.as_json())]
+        partial = path.with_name(path.name + '.partial')
+        partial.write_text(json.dumps({'runs': runs}, indent=2, allow_nan=False) + '\n')
+        partial.replace(path)
 
 
 def format_value(value: float) -> str:

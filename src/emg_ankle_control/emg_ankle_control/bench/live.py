@@ -50,10 +50,11 @@ from ..topics import (DRIVER_NODE, EMG_ACQUISITION_NODE, GRAPH_NODES, SIM_NODE, 
                       TOPIC_COMMAND_LATENCY, TOPIC_RAW_EMG, TOPIC_TORQUE_COMMAND, driver_name,
                       stamp_to_ns)
 from vsem_driver.interface import SAFETY_PARAMETER_GROUP
+from vsem_driver.reader_timing import parse_timing_text
 
 from . import relay
 from .can_transport import BUS_SERVER
-from .figures import Figure
+from .figures import Figure, scheduling_of
 from .relay import LATENCY_TOPIC, hop_topic
 
 #: The simulated hardware (the CPU target counts the control processes, GRAPH_NODES, apart).
@@ -193,19 +194,6 @@ class Probe:
         self.context.try_shutdown()
 
 
-def scheduling_of(pid: int) -> str:
-    """The scheduling policy of process ``pid``: ``SCHED_FIFO <priority>``, ``SCHED_OTHER``, ...;
-    '' for one that has ended."""
-    try:
-        policy = os.sched_getscheduler(pid)
-        priority = os.sched_getparam(pid).sched_priority
-    except OSError:
-        return ''
-    name = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR',
-            os.SCHED_BATCH: 'SCHED_BATCH', os.SCHED_IDLE: 'SCHED_IDLE'}.get(policy, str(policy))
-    return f'{name} {priority}' if priority else name
-
-
 def _cpu_seconds(process: psutil.Process) -> float:
     """User + system CPU s of ``process``; 0 for one that has ended meanwhile."""
     try:
@@ -319,6 +307,8 @@ class RunResult:
     stages: dict
     problems: list
     scheduling: dict = field(default_factory=dict)
+    #: by node (driver, simulator): the stop line of vsem_driver.reader_timing, start to stop
+    reader_timing: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         ms = 1e3 * self.latency
@@ -330,7 +320,7 @@ class RunResult:
                 'lost_emg_packets': self.raw_gaps, 'lost_commands': self.command_gaps,
                 'commands_without_frame': self.commands - self.frames,
                 'cpu_percent': self.cpu, 'scheduling': self.scheduling, 'stages_ms': self.stages,
-                'problems': self.problems}
+                'reader_timing': self.reader_timing, 'problems': self.problems}
 
 
 def _packet_window(command_rows: list, start: int, end: int,
@@ -423,6 +413,19 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
                      len(frames_in), usage, stages, problems, scheduling)
 
 
+def reader_timing(node_logs: Path) -> dict:
+    """The reader timing the driver and the simulator printed when they stopped
+    (:func:`vsem_driver.reader_timing.timing_text`), from their logs in ``node_logs``; a node
+    that printed none is left out (it did not stop cleanly)."""
+    timing = {}
+    for node in (DRIVER_NODE, SIM_NODE):
+        log = node_logs / f'{node}.log'
+        values = parse_timing_text(log.read_text(errors='replace')) if log.exists() else None
+        if values is not None:
+            timing[node] = values
+    return timing
+
+
 def _bench_graph_file(path: Path, rate: float, samples_per_packet: int) -> Path:
     """The simulator profile's graph file with the acquisition's sample rate and packet size,
     written to ``path``."""
@@ -459,8 +462,9 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
         **BENCH_TASK,
         **BENCH_TIMEOUTS,
     }
+    node_logs = log_dir / label.replace(' ', '_')
     command = [str(resources.start_graph_script()), '--sim', '--graph', str(graph_file),
-               '--log-dir', str(log_dir / label.replace(' ', '_'))]
+               '--log-dir', str(node_logs)]
     for key, value in settings.items():
         command += ['--set', f'{key}:={value}']
     if realtime:
@@ -490,6 +494,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
         finally:
             _stop_process_tree(process, processes)
             output.close()
+        result.reader_timing = reader_timing(node_logs)
         return result
     finally:
         probe.close()
@@ -634,6 +639,13 @@ def figures_from_runs(runs: dict[str, RunResult]) -> list[Figure]:
                               graph.summary()['latency_ms']['max']
                               / bare.summary()['latency_ms']['max'], 'ratio', '<= 2',
                               'graph max / bare chain max, same run'))
+        for node, who in ((DRIVER_NODE, 'driver'), (SIM_NODE, 'simulator')):
+            timing = graph.reader_timing.get(node, {})
+            for statistic, target in (('p99', '<= 5'), ('max', '<= 20')):
+                figures.append(Figure(
+                    f'{name}.reader_lag_{statistic}_{who}',
+                    timing.get(f'reader_lag_{statistic}_ms', np.nan), 'ms', target,
+                    f'{who}: frame read - its bus timestamp, start to stop of the graph'))
         figures.append(Figure(f'{name}.cpu_graph', _cpu(graph, GRAPH_NODES), '% of one core',
                               '<= 100', 'acquisition + activation + MSK + driver (psutil)'))
         figures.append(Figure(f'{name}.cpu_simulated_hardware', _cpu(graph, HARDWARE),
