@@ -169,7 +169,9 @@ start() {
   local prefix=()
   case "$name" in can_bus|vsem_sim_node) ;; *) prefix=("${CONTROL_PREFIX[@]}") ;; esac
   [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
-  "${prefix[@]}" "$path" "$@" > >(sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  # the log pipe ignores Ctrl-C (it reaches the whole process group): it ends when the node
+  # closes its output, so what the node says while it stops is kept
+  "${prefix[@]}" "$path" "$@" > >(trap '' INT; sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
   PIDS[$name]=$!
   ORDER+=("$name")
 }

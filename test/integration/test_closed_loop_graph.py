@@ -27,6 +27,7 @@ from emg_ankle_control.bench.figures import scheduling_of
 from emg_ankle_control.bench.live import HARDWARE, graph_processes, realtime_refusal
 from emg_ankle_control.topics import DRIVER_NODE, GRAPH_NODES
 from rosgraph import CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG, without_sys_nice
+from vsem_driver.reader_timing import parse_timing_text
 from vsem_harness import COUPLING
 from vsem_driver import protocol as proto
 
@@ -146,6 +147,11 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
     output = (tmp_path / 'start_graph.log').read_text()
     assert 'Traceback' not in output, output[-3000:]
     assert 'CAN bus lost' not in output, output[-3000:]
+    # a clean stop: the driver and the simulator say how late they read the bus
+    for node in (DRIVER_NODE, 'vsem_sim_node'):
+        timing = parse_timing_text('\n'.join(line for line in output.splitlines()
+                                             if line.startswith(f'[{node}]')))
+        assert timing is not None and timing['frames_read'] > 0, (node, output[-3000:])
 
 
 def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
