@@ -61,7 +61,7 @@ ROS_FREE = ('emg_ankle_control.model', 'emg_ankle_control.fitting',
             'vsem_driver.reader_timing',
             'emg_ankle_control.profiles',
             'emg_ankle_control.bench.figures', 'emg_ankle_control.bench.model',
-            'emg_ankle_control.bench.fit',
+            'emg_ankle_control.bench.fit', 'emg_ankle_control.bench.oversleep',
             'emg_ankle_control.cli.common', 'emg_ankle_control.cli.calibrate',
             'emg_ankle_control.cli.evaluate', 'emg_ankle_control.cli.fit',
             'emg_ankle_control.cli.make_bags', 'emg_ankle_control.cli.predict')

@@ -225,3 +225,17 @@ def test_realtime_refusal_names_the_priority_and_the_limit():
     assert result.returncode == 0, result.stderr
     assert 'SCHED_FIFO priority 40 is not permitted' in result.stdout
     assert 'rtprio limit 0' in result.stdout
+
+
+def test_oversleep_detectors_run_beside_a_load():
+    """``bench.oversleep``: the normal and (where permitted) the SCHED_FIFO detector both report,
+    and the load's status is said."""
+    done = subprocess.run([sys.executable, '-m', 'emg_ankle_control.bench.oversleep',
+                           '--seconds', '2', '--', sys.executable, '-c', 'pass'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert re.search(r'^normal: \d+ sleeps, worst oversleep [\d.]+ ms', done.stdout, re.M), \
+        done.stdout
+    assert 'ended with status 0' in done.stdout
+    assert re.search(r'^SCHED_FIFO 50: \d+ sleeps', done.stdout, re.M) or \
+        'no SCHED_FIFO detector' in done.stdout, done.stdout
