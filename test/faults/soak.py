@@ -238,8 +238,11 @@ def print_report(report: dict) -> None:
 
 
 def failed(report: dict) -> bool:
+    """The soak fails on an error, a torque over the limit or while safe, a fault without its
+    safe state or later than its bound, and on any fault that it did not inject."""
     return bool('error' in report or report.get('over_limit') or report.get('missed')
-                or report.get('nonzero_while_safe'))
+                or report.get('nonzero_while_safe') or report.get('over_bound')
+                or report.get('spontaneous_faults'))
 
 
 def main(argv=None) -> int:
