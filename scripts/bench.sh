@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks of emg-ankle (docs/benchmarks.md): model throughput, fit speed vs plain differential
 # evolution, live-graph latency / loss / CPU vs a bare rclpy relay chain, and how cost scales.
-# Prints a table and writes bench/results.json. Every live run uses ROS domain
+# Prints a table and adds the run to bench/results.json. Every live run uses ROS domain
 # EMG_ANKLE_BENCH_DOMAIN (default 102) with loopback-only discovery and stops by itself.
 #
 # Usage: scripts/bench.sh [--quick] [--live-seconds N] [--scaling-seconds N]
