@@ -63,7 +63,6 @@ def safety_parameter(field: str) -> str:
 
 # -- the driver's /diagnostics status -------------------------------------------------------------
 DRIVER_STATUS_NAME = f'{DRIVER_NODE}: prosthesis'
-SIM_STATUS_NAME = f'{SIM_NODE}: simulated device'
 # the keys of its values (docs/safety.md); the console reads them back
 KEY_DRIVER_FAULTS = 'driver_faults'
 KEY_DEVICE_FAULTS = 'device_faults'
@@ -80,7 +79,7 @@ KEY_STALE_COMMANDS_DROPPED_AFTER_STALL = 'stale_commands_dropped_after_stall'
 KEY_STALLS_TOTAL = 'stalls_total'
 KEY_FAULTS_LATCHED_TOTAL = 'faults_latched_total'
 # the reader lag of the bus (ms, vsem_driver.reader_timing) and the longest garbage collection;
-# the simulator's status (SIM_STATUS_NAME) carries the same keys for its own reader
+# the simulator prints the same keys in its stop line (it publishes no status)
 KEY_READER_LAG_P50_MS = 'reader_lag_p50_ms'
 KEY_READER_LAG_P99_MS = 'reader_lag_p99_ms'
 KEY_READER_LAG_MAX_MS = 'reader_lag_max_ms'
