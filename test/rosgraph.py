@@ -33,13 +33,13 @@ INSTALL = Path(os.environ.get('EMG_ANKLE_INSTALL', ROOT / 'install'))
 CONFIG = ROOT / 'config'
 # The real walking trial, in the repository (data/ceinms-rt-subject06-walk36/SOURCE.md).
 REAL_WALKING = ROOT / 'data' / 'ceinms-rt-subject06-walk36'
-# Allowance, s, of every time-to-safe-state bound of the process tests (docs/faults.md) for the
-# scheduling of Python processes on two shared cores, for the driver's frame reader lagging the
-# loopback bus (it judges a frame by its receipt: up to ~120 ms behind the bus on a busy machine,
-# e.g. a killed simulator's silence latched 221 ms after the kill, 121 ms after its timeout, in a
-# CI run) and for the recorder's own delivery: a bound is the rule's timeout (event faults: the
-# watchdog period) + this. The cause of each safe state is asserted apart from its time.
-SCHEDULING = 0.2
+# Allowance, s, of every time-to-safe-state bound of the process tests (docs/faults.md): a bound
+# is the rule's timeout (event faults: the watchdog period) + this. It covers the scheduling of
+# the driver's tick and of the recorder on two shared cores, which stays under 11 ms for a
+# normal process beside the process tests (docs/benchmarks.md, "Reader lag"); the driver dates
+# device frames by the bus, so its reader's lag does not add to a bound. The cause of each safe
+# state is asserted apart from its time.
+SCHEDULING = 0.05
 # The driver's configured parameters (config/vsem_driver.yaml), from which the bounds derive: the
 # command watchdog and the period of its timeout checks, s.
 DRIVER_PARAMETERS = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_text())[

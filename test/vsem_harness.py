@@ -78,11 +78,9 @@ class Vsem:
     def wait_ready(self, timeout: float = 20.0) -> None:
         """Until both nodes see our topics and the driver is armed without a fault.
 
-        Then the graph is left ``DISCOVERY_SETTLE_S`` to finish its discovery: the driver's
-        ``publish()`` stalls of ~335 ms come near a start-up (docs/benchmarks.md); run alone,
-        test_driver_graph.py began a test with such a stall in 5 of 8 runs without the pause, in 2
-        of 14 with it. A fault latched while the processes were starting is cleared through the
-        enable service, as an operator would: every test starts from the same clean, armed state.
+        Then the graph is left ``DISCOVERY_SETTLE_S`` to finish its discovery. The start must be
+        clean: a fault or a stall ridden through before the test begins fails it (nobody
+        injected it).
         """
         def connected():
             return (self.states and self.recorder.of(proto.DeviceStatus)
@@ -93,15 +91,13 @@ class Vsem:
                     and self.set_enabled_client.service_is_ready())
         assert self.spin_until(connected, timeout), 'graph not ready:\n' + self.logs()
         self.spin(DISCOVERY_SETTLE_S)
-        self.clear_startup_faults(timeout)
+        self.assert_no_stop()
 
-    def clear_startup_faults(self, timeout: float = 20.0) -> None:
-        """Re-enable (as an operator would) until no fault a start-up stall latched remains."""
-        deadline = time.monotonic() + timeout
-        while self.last_state().driver_fault_bits and time.monotonic() < deadline:
-            self.set_enabled(True)
-            self.spin(0.2)
+    def assert_no_stop(self) -> None:
+        """No fault latched and no stall ridden through so far (the driver's state and log)."""
         assert not self.last_state().driver_fault_bits, self.logs()
+        log = self.graph.log(DRIVER_NODE)
+        assert 'riding through' not in log and 'safe state:' not in log, self.logs()
 
     def evidence(self, since: float) -> str:
         """What happened since ``since``: frame counts, commands published, last state, logs."""

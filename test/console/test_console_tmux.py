@@ -255,44 +255,17 @@ def _confirmed(session, key: str, prompt: str) -> None:
     session.keys('one', 'y')
 
 
-# a fault a stall of the loaded machine latches (the graph, two consoles and the test share two
-# cores): the loop stopped by itself, which an operator clears with c
-LOAD_FAULT = r'driver faults: \S*(watchdog|stale_state|heartbeat|motor_off)'
-# an enable the driver refused because such a stall made the device's frames late (its log)
-LOAD_REFUSAL = re.compile(r'set_enabled\(True\): enable refused: [^\n]*lost for \d+ ms')
-ENABLE_ATTEMPTS = 3
-
-
-def _load_refusals(session) -> int:
-    return len(LOAD_REFUSAL.findall(session.log.read_text(errors='replace')))
-
-
 def _confirmed_enable(session, key: str, prompt: str, done: str) -> None:
     """A confirmed action that must enable the motor: an enable frame on the bus after the key,
-    the console's ``done`` line, and the screen saying ARMED. An enable the load made the driver
-    refuse, or a fault the load latches before the motor is on, is cleared with c as an operator
-    would (said in the output), at most ``ENABLE_ATTEMPTS`` tries in all."""
-    armed = r'ARMED\s+motor enabled: True'
-    for attempt in range(1, ENABLE_ATTEMPTS + 1):
-        t_key = time.monotonic()
-        refusals = _load_refusals(session)
-        _confirmed(session, key, prompt)
-
-        def enabled():
-            return proto.EnableCommand(True) in session.frames(proto.EnableCommand, t_key)
-        assert session.spin_until(lambda: enabled() or _load_refusals(session) > refusals), \
-            session.evidence()
-        if enabled():
-            session.wait_screen('one', done)
-            match = session.wait_screen('one', f'{armed}|{LOAD_FAULT}')
-            if re.fullmatch(armed, match.group(0)):
-                return
-            cause = f'the load latched a fault ({match.group(0)})'
-        else:
-            cause = 'the load made the device frames late, and the driver refused the enable'
-        assert attempt < ENABLE_ATTEMPTS, f'{cause}, {attempt} times\n{session.evidence()}'
-        print(f'\nattempt {attempt}: {cause}: cleared with c')
-        key, prompt, done = 'c', r'Clear the latched fault', r'clear fault: done'
+    the console's ``done`` line, and the screen saying ARMED. Once: a refusal or a fault is a
+    failure of the test (the budget of stops nobody injected is zero)."""
+    t_key = time.monotonic()
+    _confirmed(session, key, prompt)
+    assert session.spin_until(
+        lambda: proto.EnableCommand(True) in session.frames(proto.EnableCommand, t_key)), \
+        session.evidence()
+    session.wait_screen('one', done)
+    session.wait_screen('one', r'ARMED\s+motor enabled: True')
 
 
 def _parameter(session, node: str, name: str):

@@ -24,6 +24,7 @@ from rosgraph import CONFIG, DRIVER_PARAMETERS, PROBE_QOS
 from rosgraph import SCHEDULING, TICK, WATCHDOG  # noqa: F401 (the suite's bounds, re-exported)
 
 from vsem_driver import protocol as proto
+from vsem_driver.interface import TOPIC_TORQUE_COMMAND
 from vsem_driver.safety import SafetyLimits
 
 SIM = yaml.safe_load((CONFIG / profiles.SIMULATED_DEVICE).read_text())['vsem_sim_node'][
@@ -93,9 +94,12 @@ class ClosedLoop:
 
     def wait_running(self, timeout: float = 60.0) -> None:
         """Until the loop runs: the controllers' commands enable the motor (three Python
-        processes start on two shared cores: seconds each); a fault a start-up stall latched
-        is cleared as an operator would."""
-        self.recover(timeout)
+        processes start on two shared cores: seconds each). Nothing may stop it meanwhile: a
+        fault or a stall at the start fails the test."""
+        vsem = self.vsem
+        assert vsem.spin_until(lambda: self.running_since(0.0) or (
+            vsem.states and vsem.last_state().driver_fault_bits), timeout), self.evidence(0.0)
+        vsem.assert_no_stop()
 
     def expect_alive(self, *dead: str) -> None:
         """From now on every process but ``dead`` must stay alive (checked while spinning)."""
@@ -182,15 +186,20 @@ class ClosedLoop:
         assert not over, f'{len(over)} torque frames above {LIMITS.max_torque} N*m: {over[:5]}'
 
     def recover(self, timeout: float = 15.0) -> None:
-        """Re-enable as an operator would (again if a stall of the loaded machine latches a
-        timeout meanwhile); the loop must run again."""
+        """The operator re-enables once, after the cause is gone (a fault latched): when the
+        device is heard again (a state frame, a heartbeat and a status frame without fault
+        bits since now) and only the allowed nodes publish commands. The enable must be
+        granted and the loop must run again; nothing is retried."""
         vsem = self.vsem
         start = time.monotonic()
-
-        def enabled_again():
-            if self.running_since(start):
-                return True
-            if vsem.last_state().driver_fault_bits:
-                vsem.set_enabled(True)
-            return False
-        assert vsem.spin_until(enabled_again, timeout), self.evidence(start)
+        if vsem.states and vsem.last_state().driver_fault_bits:
+            def heard():
+                statuses = vsem.recorder.of(proto.DeviceStatus, start)
+                return bool(vsem.recorder.of(proto.DeviceState, start)
+                            and vsem.recorder.of(proto.DeviceHeartbeat, start)
+                            and statuses and not statuses[-1][1].fault_bits
+                            and vsem.node.count_publishers(TOPIC_TORQUE_COMMAND) <= 2)
+            assert vsem.spin_until(heard, timeout), self.evidence(start)
+            response = vsem.set_enabled(True)
+            assert response.success, f'{response.message}\n{self.evidence(start)}'
+        assert vsem.spin_until(lambda: self.running_since(start), timeout), self.evidence(start)

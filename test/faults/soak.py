@@ -133,7 +133,7 @@ class Soak:
             vsem.spin(0.2)   # held safe: only zero torque frames
             self.nonzero_while_safe += sum(1 for _, f in vsem.torque_frames(t_safe)
                                            if f.torque != 0.0)
-        # remove the cause, then re-enable as an operator would
+        # remove the cause, then re-enable once
         if kind in ('silence', 'corrupt', 'fault_bits'):
             vsem.inject('clear')
         if kind == 'intruder':
@@ -150,8 +150,8 @@ class Soak:
         return min(t for t, f in vsem.recorder.decoded(since) if match(f))
 
     def wait(self, seconds: float) -> None:
-        """Run the loop for ``seconds``; a fault the load latched by itself is counted and
-        cleared (as an operator would)."""
+        """Run the loop for ``seconds``; a fault the load latched by itself is counted (it fails
+        the soak) and cleared, so that the run goes on and counts the rest."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.vsem.spin(min(0.5, max(0.0, end - time.monotonic())))

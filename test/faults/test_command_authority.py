@@ -133,16 +133,15 @@ def test_dds_security_is_not_available_in_this_ros_build(ros_graph, tmp_path):
 
 # -- allowed publishers ----------------------------------------------------------------------
 def _enabled_stream(vsem, torque: float = GOOD_TORQUE) -> float:
-    """Stream ``torque`` until it reaches the bus; a fault a stall of the loaded machine
-    latched meanwhile is cleared as an operator would."""
+    """Stream ``torque`` until it reaches the bus; nothing may stop the loop meanwhile."""
     start = vsem.stream(lambda t: torque)
 
     def flowing():
-        if vsem.last_state().driver_fault_bits:
-            vsem.set_enabled(True)
         return vsem.last_state().enabled and any(
             f.torque == pytest.approx(torque) for _, f in vsem.torque_frames(start))
-    assert vsem.spin_until(flowing, 15.0), vsem.evidence(start)
+    assert vsem.spin_until(lambda: flowing() or vsem.last_state().driver_fault_bits, 15.0), \
+        vsem.evidence(start)
+    vsem.assert_no_stop()
     return start
 
 

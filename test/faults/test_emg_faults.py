@@ -60,8 +60,8 @@ class Loop:
         assert vsem.spin_until(lambda: len(self.commands) > 100
                                and self.inject_pub.get_subscription_count() > 0, 40.0), \
             vsem.evidence(0.0)
-        vsem.clear_startup_faults()   # starting three Python processes can stall the others
         assert vsem.spin_until(lambda: vsem.last_state().enabled, 10.0), vsem.evidence(0.0)
+        vsem.assert_no_stop()
 
     def inject(self, text: str) -> int:
         """Inject ``text``; returns the number of commands seen so far."""

@@ -3,7 +3,7 @@
 The loop (acquisition -> activation -> MSK -> driver -> simulated VSeM) is started once for the
 module; each case injects its fault, asserts from the CAN frames and topics the safe state
 within the bound of its rule, ``/diagnostics`` naming the fault and the processes alive, then
-removes the cause and re-enables through ``~/set_enabled`` (as an operator would): the loop must
+removes the cause and re-enables once through ``~/set_enabled``: the loop must
 run again, which is also the test that recovery happens only on request. Invalid run-time
 parameters must be refused without disturbing the loop at all.
 """
@@ -27,7 +27,6 @@ from vsem_driver import interface
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 FLOOD_TORQUE = 77.0     # N*m, a value the model never commands: its frames would show
 FLOOD_RATE = 5000.0     # Hz, five times the command rate of msk_node
-INJECTION_ATTEMPTS = 3   # a case that needs the motor driven at its injection
 STALL_MARGIN_S = 0.3     # s before the injection a stall the load caused counts
 
 
@@ -93,18 +92,12 @@ def test_device_fault_bit(shared_loop, repeat):
     loop.recover()
 
 
-def _inject_while_driving(loop, inject: Callable[[], float],
-                          before_retry: Callable[[], None] = lambda: None) -> float:
-    """``inject()`` (it returns its time) again while a stream stall the load caused came
-    around it, since the rule under test applies only while the driver drives the motor: at
-    most ``INJECTION_ATTEMPTS`` times, each retry said in the output. Returns its time."""
-    for attempt in range(1, INJECTION_ATTEMPTS + 1):
-        t_inject = inject()
-        if not loop.stream_stall_since(t_inject - STALL_MARGIN_S):
-            break
-        print(f'\nattempt {attempt}: a stream stall around the injection: injected again')
-        loop.recover()
-        before_retry()
+def _inject_while_driving(loop, inject: Callable[[], float]) -> float:
+    """``inject()`` (it returns its time) while the driver drives the motor, as the rule under
+    test needs: no stream stall may come around it (nobody injected one). Returns its time."""
+    t_inject = inject()
+    assert not loop.stream_stall_since(t_inject - STALL_MARGIN_S), \
+        f'a stream stall nobody injected around the injection\n{loop.evidence(t_inject)}'
     return t_inject
 
 
@@ -127,8 +120,8 @@ DEAF_S = 0.5   # s the device misses the host's frames: past its 0.2 s host-hear
 
 
 def _wait_no_stall_in_window(loop) -> None:
-    """Until the driver's last status counts no stall in its ride-through window: a stall the
-    load caused before must not use up the budget of the case."""
+    """Until the driver's last status counts no stall in its ride-through window: the stalls
+    the cases before injected must not use up the budget of this one."""
     def none_in_window():
         recent = time.monotonic() - 1.0
         return (loop.statuses(DRIVER_STATUS, recent)
@@ -151,8 +144,7 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
         clears.append(time.monotonic())
         return t
     _wait_no_stall_in_window(loop)
-    t_inject = _inject_while_driving(loop, deaf_for_a_while,
-                                     before_retry=lambda: _wait_no_stall_in_window(loop))
+    t_inject = _inject_while_driving(loop, deaf_for_a_while)
     t_clear = clears[-1]
 
     def deaf_statuses():

@@ -21,7 +21,6 @@ import psutil
 import pytest
 
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
-from emg_ankle_msgs.srv import SetEnabled
 from emg_ankle_control import profiles
 from emg_ankle_control.bench.figures import scheduling_of
 from emg_ankle_control.bench.live import HARDWARE, graph_processes, realtime_refusal
@@ -52,10 +51,10 @@ def test_killed_msk_node_ends_in_safe_state(ros_graph, vsem_factory):
                                   PROBE_QOS)
     _start_controller(ros_graph)
     assert vsem.spin_until(lambda: len(commands) > 100, 30.0), vsem.evidence(0.0)
-    vsem.clear_startup_faults()   # starting three Python processes can stall the others
     # the closed loop runs: commands from the model, enabled device, frames on the bus
     assert vsem.spin_until(lambda: len(commands) > 300 and vsem.last_state().enabled, 30.0), \
         vsem.evidence(0.0)
+    vsem.assert_no_stop()
     # every angle the model used is one the device sent on the bus (the bus recorder keeps every
     # frame; the probe's keep-last subscription may drop states on a loaded machine)
     encoder_angles = {frame.angle for _, frame in vsem.recorder.of(proto.DeviceState)}
@@ -117,20 +116,13 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
         up = ros_graph.spin_until(
             lambda: 'graph up' in (tmp_path / 'start_graph.log').read_text(), 60.0)
         assert up, (tmp_path / 'start_graph.log').read_text()[-3000:]
-        # a fault latched by a start-up stall of the loaded machine is cleared by the operator
-        enable = probe.create_client(SetEnabled, '/vsem_driver_node/set_enabled')
-
+        # the loop runs by itself (autostart): no fault, nothing to clear
         def running():
-            if len(commands) > 100 and states and states[-1].enabled:
-                return True
-            if states and states[-1].driver_fault_bits and not pending:
-                pending.append(enable.call_async(SetEnabled.Request(enable=True)))
-            if pending and pending[0].done():
-                pending.clear()
-            return False
-        pending = []
-        assert ros_graph.spin_until(running, 30.0), \
+            return len(commands) > 100 and states and states[-1].enabled
+        assert ros_graph.spin_until(lambda: running() or (
+            states and states[-1].driver_fault_bits), 30.0), \
             (tmp_path / 'start_graph.log').read_text()[-3000:]
+        assert running(), (tmp_path / 'start_graph.log').read_text()[-3000:]
         assert len(_graph_processes(ros_graph.domain_id)) == 6
         if stop == 'ctrl_c':
             os.killpg(script.pid, signal.SIGINT)
