@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from vsem_driver.reader_timing import (LAG_RESOLUTION_S, FrameLag, GcPauses, parse_timing_text,
-                                       sent_at, timing_text)
+from vsem_driver.reader_timing import (LAG_RESOLUTION_S, CommandGaps, FrameLag, GcPauses,
+                                       parse_timing_text, sent_at, timing_text)
 
 
 def test_percentiles_agree_with_numpy_to_one_bin():
@@ -63,3 +63,17 @@ def test_a_frame_is_dated_by_its_stamp_unless_the_stamp_is_missing_or_not_truste
     assert sent_at(10.0, 5000.0, 5000.0 - 3600.0) == 10.0            # the wall clock stepped
     assert sent_at(10.0, 5000.0, 5000.0 + 0.002) == 10.0             # skew: not in the future
     assert sent_at(10.0, 5000.0, 5000.0 + 1.0) == 10.0
+
+
+def test_a_command_gap_says_whether_its_commands_never_came_or_came_late():
+    gaps = CommandGaps(threshold=0.2)
+    assert gaps.add(0.00, 10, 0.001) == ''
+    assert gaps.add(0.01, 11, 0.001) == ''
+    assert gaps.add(0.20, 12, 0.001) == ''   # 190 ms: within the threshold
+    never = gaps.add(0.70, 40, 0.002)
+    assert never.startswith('commands resumed after a gap of 500 ms: 27 never arrived'), never
+    late = gaps.add(1.00, 41, 0.290)
+    assert late.startswith('commands resumed after a gap of 300 ms: none missing'), late
+    assert late.endswith('stamped 290 ms ago'), late
+    assert 'a new stream' in gaps.add(1.50, 1, None)
+    assert gaps.count == 3

@@ -53,7 +53,8 @@ from .command_auth import (CommandAuthError, CommandPublisherCheck, CommandVerif
                            PublisherVerdict, StaleCommandError, check_max_age, load_key)
 from .interface import (
     ANKLE_JOINT, COMMAND_PUBLISHERS_SEPARATOR, CONTROLLER_NODE, DRIVER_NODE, DRIVER_STATUS_NAME,
-    EVENT_QOS, KEY_COMMAND_PUBLISHERS, KEY_COMMANDED_TORQUE, KEY_COMMANDS_AUTHENTICATED,
+    EVENT_QOS, KEY_COMMAND_GAPS, KEY_COMMAND_PUBLISHERS, KEY_COMMANDED_TORQUE,
+    KEY_COMMANDS_AUTHENTICATED, KEY_COMMANDS_HELD_UNIDENTIFIED,
     KEY_DEVICE_ENABLED, KEY_DEVICE_FAULTS, KEY_DRIVER_FAULTS, KEY_MESSAGES_DROPPED_UNPUBLISHED,
     KEY_FAULTS_LATCHED_TOTAL, KEY_STALE_COMMANDS_DROPPED, KEY_STALE_COMMANDS_DROPPED_AFTER_STALL,
     KEY_STALLS_IN_WINDOW, KEY_STALLS_TOTAL,
@@ -63,7 +64,7 @@ from .interface import (
     stamp_to_ns)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
-from .reader_timing import GcPauses, timing_text, timing_values
+from .reader_timing import CommandGaps, GcPauses, timing_text, timing_values
 from .runtime import run_node
 from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .session import DeviceSession, Report, fault_text, stall_text
@@ -158,6 +159,10 @@ class VsemDriverNode(LifecycleNode):
         self._matched_publishers = 0   # the subscription's matched count when last judged
         self._next_publisher_check = 0.0
         self._stale_commands = 0   # signed commands dropped for their stamp
+        # commands held while a publisher is unidentified: in this episode, and since start
+        self._held_unidentified = 0
+        self._commands_held_unidentified = 0
+        self._command_gaps = CommandGaps(float('inf'))   # from configure on: command_timeout
         self._tick_timer = None
         self._autostart_timer = None
         self._active = False
@@ -251,6 +256,7 @@ class VsemDriverNode(LifecycleNode):
                                                 1.0 / protocol.device_state.rate_hz)
             self._session = DeviceSession(protocol, self._supervisor, bus)
             self._publisher_check, self._verifier = publisher_check, verifier
+            self._command_gaps = CommandGaps(limits.command_timeout)
             self._publisher_verdict = PublisherVerdict((), ())
             self._next_publisher_check = 0.0
             self._next_diagnostics = 0.0
@@ -372,6 +378,12 @@ class VsemDriverNode(LifecycleNode):
         if not self._active:
             return
         now = time.monotonic()
+        stamped = stamp_to_ns(msg.header.stamp) != 0   # 0: not stamped
+        age = stamp_age_s(msg.header.stamp, self.get_clock().now().nanoseconds) \
+            if stamped else None
+        gap = self._command_gaps.add(now, msg.sequence, age)
+        if gap:
+            self.get_logger().info(gap)
         try:
             refusal = self._authentication_refusal(msg)
         except StaleCommandError as error:   # not forwarded; the watchdog acts if it lasts
@@ -383,13 +395,21 @@ class VsemDriverNode(LifecycleNode):
             if self._command_publishers_changed():
                 self._check_command_publishers(now)
             if self._publisher_verdict.unidentified:
-                return   # held while a publisher's node is unknown: nothing says who sent it
+                # held while a publisher's node is unknown: nothing says who sent it
+                if not self._held_unidentified:
+                    self.get_logger().warning(
+                        'commands held: the node of command publisher '
+                        f'{", ".join(self._publisher_verdict.unidentified)} is not known yet')
+                self._held_unidentified += 1
+                self._commands_held_unidentified += 1
+                return
+            if self._held_unidentified:
+                self.get_logger().info(f'{self._held_unidentified} commands held until the '
+                                       'publishers were identified')
+                self._held_unidentified = 0
             if refusal:
                 self._apply(now, self._supervisor.on_unauthenticated_command(now, refusal))
                 return
-            stamped = stamp_to_ns(msg.header.stamp) != 0   # 0: not stamped
-            age = stamp_age_s(msg.header.stamp, self.get_clock().now().nanoseconds) \
-                if stamped else None
             report = self._apply(now, self._supervisor.on_command(now, msg.torque, age))
         if report.torque_frame_sent and self._publish_latency:
             self._relay.put('latency', Float64(data=stamp_age_s(
@@ -550,6 +570,9 @@ class VsemDriverNode(LifecycleNode):
                      value=COMMAND_PUBLISHERS_SEPARATOR.join(self._command_publishers)),
             KeyValue(key=KEY_COMMANDS_AUTHENTICATED, value=str(self._verifier is not None)),
             KeyValue(key=KEY_STALE_COMMANDS_DROPPED, value=str(self._stale_commands)),
+            KeyValue(key=KEY_COMMANDS_HELD_UNIDENTIFIED,
+                     value=str(self._commands_held_unidentified)),
+            KeyValue(key=KEY_COMMAND_GAPS, value=str(self._command_gaps.count)),
             KeyValue(key=KEY_MESSAGES_DROPPED_UNPUBLISHED, value=str(self._relay.dropped)),
             KeyValue(key=KEY_STALLS_IN_WINDOW, value=str(self._supervisor.stalls_in_window)),
             KeyValue(key=KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, value=str(

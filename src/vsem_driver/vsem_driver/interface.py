@@ -71,6 +71,11 @@ KEY_COMMANDED_TORQUE = 'commanded_torque'
 KEY_COMMAND_PUBLISHERS = 'command_publishers'
 KEY_COMMANDS_AUTHENTICATED = 'commands_authenticated'
 KEY_STALE_COMMANDS_DROPPED = 'stale_commands_dropped'
+#: commands held (not used) while a command publisher's node was not known yet, since configure
+KEY_COMMANDS_HELD_UNIDENTIFIED = 'commands_held_unidentified'
+#: gaps of the received command stream longer than command_timeout, since configure (each
+#: explained in the log: vsem_driver.reader_timing.CommandGaps)
+KEY_COMMAND_GAPS = 'command_gaps'
 KEY_MESSAGES_DROPPED_UNPUBLISHED = 'messages_dropped_unpublished'
 KEY_STALLS_IN_WINDOW = 'stalls_in_window'
 KEY_STALE_COMMANDS_DROPPED_AFTER_STALL = 'stale_commands_dropped_after_stall'

@@ -9,9 +9,13 @@ counted as untimed, never as lag.
 :class:`GcPauses` times the interpreter's garbage collections (``gc.callbacks``): a collection
 holds the interpreter lock, and every thread of the process waits for it.
 
-The driver publishes both in its ``/diagnostics``; the driver and the simulator print both when
-they stop (:func:`timing_text`), and ``bench/live.py`` reports them with each run
-(docs/benchmarks.md, "Reader lag").
+:class:`CommandGaps` says, when the command stream resumes after a gap, whether the commands
+of the gap never arrived (their sequence numbers are missing: not published, or lost upstream)
+or arrived late (none missing, the resuming command stamped long ago: delayed on the way).
+
+The driver publishes the lag and the collections in its ``/diagnostics``; the driver and the
+simulator print both when they stop (:func:`timing_text`), and ``bench/live.py`` reports them
+with each run (docs/benchmarks.md, "Reader lag").
 """
 from __future__ import annotations
 
@@ -140,6 +144,42 @@ class GcPauses:
     def longest_ms(self) -> float:
         """The longest collection of any generation (ms)."""
         return 1e3 * max(self.longest_s)
+
+
+class CommandGaps:
+    """The gaps of a command stream as its receiver gets it, explained when the stream resumes.
+
+    Parameters
+    ----------
+    threshold : float
+        A gap longer than this (s; the driver's ``command_timeout``) is reported.
+    """
+
+    def __init__(self, threshold: float) -> None:
+        self.threshold = float(threshold)
+        self.count = 0   # gaps reported
+        self._last_t: float | None = None
+        self._last_sequence: int | None = None
+
+    def add(self, t: float, sequence: int, stamp_age: float | None) -> str:
+        """A command received at ``t`` (s), with its ``sequence`` number and the age of its
+        header stamp (s; None: not stamped). Returns '' or, when it ends a gap longer than the
+        threshold, one line saying what the gap was."""
+        last_t, last_sequence = self._last_t, self._last_sequence
+        self._last_t, self._last_sequence = t, sequence
+        if last_t is None or t - last_t <= self.threshold:
+            return ''
+        self.count += 1
+        gap = f'commands resumed after a gap of {1e3 * (t - last_t):.0f} ms'
+        age = '' if stamp_age is None else f', the first one stamped {1e3 * stamp_age:.0f} ms ago'
+        if last_sequence is None or sequence <= last_sequence:
+            return f'{gap} (sequence {last_sequence} -> {sequence}: a new stream){age}'
+        missing = sequence - last_sequence - 1
+        if missing == 0:
+            return (f'{gap}: none missing (sequence {last_sequence} -> {sequence}), they were '
+                    f'delayed on their way{age}')
+        return (f'{gap}: {missing} never arrived (sequence {last_sequence} -> {sequence}: not '
+                f'published upstream, or lost){age}')
 
 
 def timing_values(lag: FrameLag | None, gc_pauses: GcPauses) -> list[tuple[str, str]]:
