@@ -73,6 +73,8 @@ SOURCES = ('synthetic', 'file', 'lsl')
 FILE_EMG = {'auto': None, 'raw': False, 'envelope': True}
 MAX_SAMPLE_RATE = 4000.0
 SETTLE_NS = 500_000_000  # start_after_subscribers: wait 0.5 s more once they are there
+# a tick later than this after the last sample of its first packet is logged (late_ticks)
+LATE_PACKET_NS = 50_000_000
 
 
 def _synthetic_source(settings: dict) -> ArraySource:
@@ -151,7 +153,9 @@ class EmgAcquisitionNode(Node):
         now = self.get_clock().now().nanoseconds
         if not self.source.started:
             self._start_clock(n, now)
-        for packet in self.source.packets(n, now):
+        for index, packet in enumerate(self.source.packets(n, now)):
+            if index == 0 and packet.intact is not None:
+                self._check_late(now - packet.intact.stamp)
             self._publish(packet.stamp, packet.block)
             if packet.intact is not None and self.settings['publish_intact']:
                 self._publish_intact(packet.intact)
@@ -160,6 +164,15 @@ class EmgAcquisitionNode(Node):
             self.get_logger().info(f'end of the recording after {samples} samples')
             self.timer.cancel()
             self.health.set(self.health.level, 'end of the recording')
+
+    def _check_late(self, late_ns: int) -> None:
+        """The source's clock (synthetic, file) fell behind: its packets go out late, in a
+        burst. Counted, and logged at most once a second."""
+        if late_ns > LATE_PACKET_NS:
+            self.health.count('late_ticks')
+            self.get_logger().warning(
+                f'packets published {late_ns / 1e6:.0f} ms after their last sample (this '
+                'process was not scheduled in time)', throttle_duration_sec=1.0)
 
     def _start_clock(self, n: int, now: int) -> None:
         """The recording's clock starts at this tick, or once the subscribers are there."""

@@ -23,6 +23,7 @@ validated by the model's schema; refused changes leave the running model untouch
 from __future__ import annotations
 
 import collections
+import math
 import time
 
 import numpy as np
@@ -147,8 +148,11 @@ class MskNode(Node):
             self._pending.append((msg, time.monotonic()))
             self._process_pending()
             return
-        if not self._angles or time.monotonic() - self._angles[-1][3] > self.settings[PARAMETER_MAX_ANGLE_AGE]:
-            self._stale('no fresh ankle angle: no torque command')
+        angle_age = time.monotonic() - self._angles[-1][3] if self._angles else math.inf
+        if angle_age > self.settings[PARAMETER_MAX_ANGLE_AGE]:
+            age = (f'the newest is {1e3 * angle_age:.0f} ms old' if self._angles
+                   else 'none received yet')
+            self._stale('no fresh ankle angle: no torque command', age)
             return
         _, angle, velocity, _ = self._angles[-1]
         self._publish(msg, angle, velocity)
@@ -177,9 +181,13 @@ class MskNode(Node):
                 return angle, velocity
         return None, None
 
-    def _stale(self, text: str) -> None:
+    def _stale(self, text: str, detail: str = '') -> None:
+        """A command withheld for its angle: counted, in the status, and logged (at most once a
+        second, with ``detail``): the driver's watchdog stops the device if it lasts."""
         self.health.count('commands_withheld_stale_angle')
         self.health.set(DiagnosticStatus.WARN, text)
+        self.get_logger().warning(f'{text} ({detail})' if detail else text,
+                                  throttle_duration_sec=1.0)
 
     def _publish(self, msg: MuscleActivation, angle: float, velocity: float) -> None:
         try:
