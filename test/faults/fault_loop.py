@@ -22,9 +22,12 @@ from emg_ankle_msgs.msg import AnkleTorque
 from emg_ankle_control import profiles
 from rosgraph import CONFIG, DRIVER_PARAMETERS, PROBE_QOS
 from rosgraph import SCHEDULING, TICK, WATCHDOG  # noqa: F401 (the suite's bounds, re-exported)
+from vsem_harness import PROBE_NODE
 
 from vsem_driver import protocol as proto
-from vsem_driver.interface import TOPIC_TORQUE_COMMAND
+from vsem_driver.interface import (COMMAND_PUBLISHERS_SEPARATOR, CONTROLLER_NODE,
+                                   DRIVER_STATUS_NAME, KEY_COMMAND_PUBLISHERS,
+                                   TOPIC_TORQUE_COMMAND)
 from vsem_driver.safety import SafetyLimits
 
 SIM = yaml.safe_load((CONFIG / profiles.SIMULATED_DEVICE).read_text())['vsem_sim_node'][
@@ -35,7 +38,8 @@ STATUS_PERIOD = 1.0 / proto.Protocol().device_status.rate_hz
 TORQUE_QUANTUM = proto.Protocol().scales.torque / 2
 CONTROLLERS = ('emg_acquisition_node', 'activation_node', 'msk_node')
 DEVICE_SIDE = ('server', 'vsem_sim_node', 'vsem_driver_node')
-DRIVER_STATUS = 'vsem_driver_node: prosthesis'
+DRIVER_STATUS = DRIVER_STATUS_NAME
+ALLOWED_PUBLISHERS = {f'/{CONTROLLER_NODE}', f'/{PROBE_NODE}'}
 
 
 def record_time(case: str, seconds: float, bound: float) -> None:
@@ -185,6 +189,18 @@ class ClosedLoop:
                 if abs(f.torque) > LIMITS.max_torque + TORQUE_QUANTUM]
         assert not over, f'{len(over)} torque frames above {LIMITS.max_torque} N*m: {over[:5]}'
 
+    def driver_sees_only_allowed_publishers(self, since: float) -> bool:
+        """The driver's last ``/diagnostics`` since ``since`` lists only allowed command
+        publishers: its own view of the graph, which lags this process's by up to a second
+        (an enable is refused while the driver still sees an intruder)."""
+        statuses = self.statuses(DRIVER_STATUS, since)
+        if not statuses:
+            return False
+        values = {kv.key: kv.value for kv in statuses[-1].values}
+        publishers = {p for p in values.get(KEY_COMMAND_PUBLISHERS, '').split(
+            COMMAND_PUBLISHERS_SEPARATOR) if p}
+        return publishers <= ALLOWED_PUBLISHERS
+
     def recover(self, timeout: float = 15.0) -> None:
         """The operator re-enables once, after the cause is gone (a fault latched): when the
         device is heard again (a state frame, a heartbeat and a status frame without fault
@@ -198,7 +214,8 @@ class ClosedLoop:
                 return bool(vsem.recorder.of(proto.DeviceState, start)
                             and vsem.recorder.of(proto.DeviceHeartbeat, start)
                             and statuses and not statuses[-1][1].fault_bits
-                            and vsem.node.count_publishers(TOPIC_TORQUE_COMMAND) <= 2)
+                            and vsem.node.count_publishers(TOPIC_TORQUE_COMMAND) <= 2
+                            and self.driver_sees_only_allowed_publishers(start))
             assert vsem.spin_until(heard, timeout), self.evidence(start)
             response = vsem.set_enabled(True)
             assert response.success, f'{response.message}\n{self.evidence(start)}'
