@@ -11,8 +11,13 @@ the safe state holds every torque frame must be zero.
 Reported at the end: faults injected and their max time to safe state, torque frames over the
 limit, torque frames while safe, messages lost (``/emg/raw`` sequence gaps at a probe, torque
 frame counter gaps on the bus, the activation node's ``lost_packets``), faults the load caused by
-itself, and the resident memory of every process at the start and the end. Exit status 1 when a
-torque frame exceeded a limit, a fault did not reach the safe state, or a process died; else 0.
+itself, the stops outside an injected fault (increases of the MSK node's
+``commands_withheld_stale_angle`` and the driver's ``stalls_total`` and ``faults_latched_total``
+between two ``/diagnostics`` reports that meet no injected fault's window), and the resident
+memory of every process at the start and the end. Exit status 1 (:func:`failed`) when a torque
+frame exceeded a limit, a fault did not reach the safe state or reached it later than its bound,
+a stop happened outside an injected fault, a process grew by more than 2 MB (in a run of 30
+minutes or more), or a process died; else 0.
 Bounded: stops by itself after ``--minutes`` (plus the start-up and a minute of margin at most).
 """
 from __future__ import annotations
@@ -31,12 +36,13 @@ sys.path[:0] = [str(TEST_DIR), str(TEST_DIR / 'faults')]
 
 import psutil  # noqa: E402
 from emg_ankle_msgs.msg import AnkleTorque  # noqa: E402
-from fault_loop import (LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM, WATCHDOG,  # noqa: E402
-                        ClosedLoop)
+from fault_loop import (DRIVER_STATUS, LIMITS, SCHEDULING, TICK, TORQUE_QUANTUM,  # noqa: E402
+                        WATCHDOG, ClosedLoop)
 from rosgraph import ProcessDied, RosGraph, next_domain_id  # noqa: E402
 from vsem_harness import COUPLING, QOS, Vsem  # noqa: E402
 
 from vsem_driver import protocol as proto  # noqa: E402
+from vsem_driver.interface import KEY_FAULTS_LATCHED_TOTAL, KEY_STALLS_TOTAL  # noqa: E402
 
 FAULTS = ('silence', 'corrupt', 'fault_bits', 'bus_off', 'intruder', 'nan_command',
           'over_limit_command')
@@ -45,6 +51,17 @@ KEEP_FRAMES_S = 10.0         # frames older than this are checked and forgotten
 SAFE_STATE_TIMEOUT_S = 3.0   # a fault without safe state within this is "missed"
 # (node, counter of its /diagnostics): messages lost or withheld along the loop
 LOSS_COUNTERS = (('activation_node', 'lost_packets'), ('msk_node', 'commands_withheld_stale_angle'))
+# (status, counter): stops of the loop, each explained by an injected fault or counted against it
+STOP_COUNTERS = (('msk_node', 'commands_withheld_stale_angle'),
+                 (DRIVER_STATUS, KEY_STALLS_TOTAL), (DRIVER_STATUS, KEY_FAULTS_LATCHED_TOTAL))
+# s after an injected fault's recovery in which its consequences still count as injected: the
+# counters come once a second on /diagnostics
+EXPLAINED_AFTER_S = 2.0
+# MB a process may grow by between the start and the end of a soak of at least
+# MEMORY_JUDGED_MINUTES (a shorter run reports the growth and does not judge it: the start-up's
+# own growth would dominate it)
+MEMORY_GROWTH_MB = 2.0
+MEMORY_JUDGED_MINUTES = 30.0
 
 
 class Soak:
@@ -67,6 +84,12 @@ class Soak:
         self._scanned_to = 0.0
         self.counters: dict[tuple[str, str], int] = {}
         self._intruders = 0
+        # [start, end] of every injected fault, from its injection to EXPLAINED_AFTER_S after
+        # its recovery; the increases of STOP_COUNTERS outside them, per counter
+        self.windows: list[tuple[float, float]] = []
+        self.unexplained: dict[str, int] = {f'{n}.{k}': 0 for n, k in STOP_COUNTERS}
+        self._stop_seen: dict[tuple[str, str], tuple[float, int]] = {}
+        self._diagnostics_scanned_to = -math.inf
 
     # -- frames ------------------------------------------------------------------------------
     def scan(self, keep: float = KEEP_FRAMES_S) -> None:
@@ -85,18 +108,35 @@ class Soak:
         horizon = time.monotonic() - keep
         recorder.discard(horizon)
         self.vsem.states[:] = self.vsem.states[-2000:]
-        for _, array in self.loop.diagnostics:
+        for t, array in self.loop.diagnostics:
+            if t <= self._diagnostics_scanned_to:
+                continue
+            self._diagnostics_scanned_to = t
             for status in array.status:
                 for kv in status.values:
-                    if (status.name, kv.key) in LOSS_COUNTERS:
-                        key = (status.name, kv.key)
+                    key = (status.name, kv.key)
+                    if key in LOSS_COUNTERS:
                         self.counters[key] = max(self.counters.get(key, 0), int(kv.value))
+                    if key in STOP_COUNTERS:
+                        self._attribute(key, t, int(kv.value))
         self.loop.diagnostics[:] = [(t, d) for t, d in self.loop.diagnostics if t >= horizon]
+
+    def _attribute(self, key: tuple[str, str], t: float, value: int) -> None:
+        """An increase of a stop counter between two reports is injected when that interval
+        meets the window of an injected fault; otherwise it is counted as unexplained."""
+        previous = self._stop_seen.get(key)
+        self._stop_seen[key] = (t, value)
+        if previous is None:   # the first report: the start, which wait_running checked
+            return
+        seen_t, seen = previous
+        if value > seen and not any(start <= t and seen_t <= end for start, end in self.windows):
+            self.unexplained[f'{key[0]}.{key[1]}'] += value - seen
 
     # -- faults ------------------------------------------------------------------------------
     def inject(self, kind: str) -> None:
         vsem = self.vsem
         t_start = time.monotonic()
+        self.windows.append((t_start, math.inf))   # ends after the recovery
         bound = WATCHDOG + SCHEDULING
         if kind == 'silence':
             onset = vsem.silence()
@@ -141,6 +181,7 @@ class Soak:
             vsem.spin_until(lambda: vsem.node.count_publishers('/ankle/torque_command') == 2,
                             5.0)
         self.loop.recover(timeout=30.0)
+        self.windows[-1] = (t_start, time.monotonic() + EXPLAINED_AFTER_S)
 
     def _first(self, since: float, match) -> float | None:
         vsem = self.vsem
@@ -209,7 +250,8 @@ def run(minutes: float, seed: int, log_dir: Path) -> dict:
                 'nonzero_while_safe': soak.nonzero_while_safe,
                 'lost': {'torque_frame_counter_gaps': soak.counter_gaps, **counts},
                 'spontaneous_faults': len(soak.spontaneous),
-                'spontaneous_examples': soak.spontaneous[:5]})
+                'spontaneous_examples': soak.spontaneous[:5],
+                'unexplained_stops': soak.unexplained})
             soak.vsem.close()
         graph.close()
     return report
@@ -231,18 +273,32 @@ def print_report(report: dict) -> None:
     print(f'messages lost: {report.get("lost", {})}')
     print(f'faults the load caused by itself: {report.get("spontaneous_faults", 0)} '
           f'{report.get("spontaneous_examples", [])}')
+    print(f'stops outside an injected fault: {report.get("unexplained_stops", {})}')
     for name, (start, end) in report.get('memory_mb', {}).items():
-        print(f'memory {name}: {start:.1f} -> {end:.1f} MB ({end - start:+.1f} MB)')
+        print(f'memory {name}: {start:.1f} -> {end:.1f} MB ({end - start:+.1f} MB)'
+              + (f' GROWS by more than {MEMORY_GROWTH_MB:g} MB' if name in grown(report)
+                 else ''))
     if 'error' in report:
         print(f'error: {report["error"]}')
 
 
+def grown(report: dict) -> dict[str, float]:
+    """The processes that grew by more than ``MEMORY_GROWTH_MB`` (MB grown, by name) in a soak
+    of at least ``MEMORY_JUDGED_MINUTES``; {} for a shorter one."""
+    if report['minutes'] < MEMORY_JUDGED_MINUTES:
+        return {}
+    return {name: round(end - start, 1) for name, (start, end) in
+            report.get('memory_mb', {}).items() if end - start > MEMORY_GROWTH_MB}
+
+
 def failed(report: dict) -> bool:
     """The soak fails on an error, a torque over the limit or while safe, a fault without its
-    safe state or later than its bound, and on any fault that it did not inject."""
+    safe state or later than its bound, any fault, ride-through or command withheld for a stale
+    angle outside an injected fault, and (:func:`grown`) a process that grew too much."""
     return bool('error' in report or report.get('over_limit') or report.get('missed')
                 or report.get('nonzero_while_safe') or report.get('over_bound')
-                or report.get('spontaneous_faults'))
+                or report.get('spontaneous_faults')
+                or any(report.get('unexplained_stops', {}).values()) or grown(report))
 
 
 def main(argv=None) -> int:

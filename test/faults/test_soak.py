@@ -1,6 +1,7 @@
 """The soak (scripts/soak.sh) for one minute: seeded random faults into the 1 kHz closed loop;
 no torque frame over the limit, every fault reaches the safe state within its bound, no fault
-that was not injected, no process dies, no EMG packet lost."""
+that was not injected, no stop outside an injected fault, no process dies, no EMG packet
+lost."""
 from __future__ import annotations
 
 import json
@@ -31,6 +32,7 @@ def test_soak_one_minute(tmp_path):
     assert report['over_limit'] == 0 and report['nonzero_while_safe'] == 0
     assert report['missed'] == [] and report['over_bound'] == []
     assert report['spontaneous_faults'] == 0, report['spontaneous_examples']
+    assert not any(report['unexplained_stops'].values()), report['unexplained_stops']
     # the loop ran: one torque frame per command for more than half of the minute (between the
     # faults, the device is held in its safe state until re-enabled)
     assert report['torque_frames'] > 0.5 * COMMAND_RATE * 60
