@@ -1,13 +1,13 @@
 """vsem_driver.reader_timing: the reader lag's percentiles, the GC timer, the stop line and the
-dating of a frame by its bus timestamp."""
+trusted lag of a frame, the command gaps."""
 import gc
 import math
 
 import numpy as np
 import pytest
 
-from vsem_driver.reader_timing import (LAG_RESOLUTION_S, CommandGaps, FrameLag, GcPauses,
-                                       parse_timing_text, sent_at, timing_text)
+from vsem_driver.reader_timing import (LAG_RESOLUTION_S, TRUSTED_LAG_S, CommandGaps, FrameLag,
+                                       GcPauses, parse_timing_text, timing_text, trusted_lag)
 
 
 def test_percentiles_agree_with_numpy_to_one_bin():
@@ -15,25 +15,26 @@ def test_percentiles_agree_with_numpy_to_one_bin():
     lags[17] = 0.137   # one stall
     lag = FrameLag()
     for value in lags:
-        lag.add(1000.0 + value, 1000.0)
+        lag.add(value, 1000.0 + value)
     for q in (50, 99):
         assert abs(lag.percentile(q) - np.percentile(lags, q)) <= LAG_RESOLUTION_S + 1e-9
     assert lag.max_s == pytest.approx(0.137)
     assert lag.count == 5000
 
 
-def test_frames_without_a_bus_timestamp_are_untimed_not_lag():
+def test_frames_without_a_trusted_bus_timestamp_are_untimed_not_lag():
     lag = FrameLag()
-    lag.add(1000.0, 0.0)
-    assert (lag.count, lag.untimed) == (0, 1)
+    for stamp in (0.0, 1000.0 - 3.5):   # none, and one beyond TRUSTED_LAG_S
+        lag.add(trusted_lag(1000.0, stamp), 1000.0)
+    assert (lag.count, lag.untimed) == (0, 2)
     assert math.isnan(lag.percentile(50))
 
 
-def test_a_lag_beyond_the_range_keeps_its_exact_maximum():
+def test_the_longest_trusted_lag_keeps_its_exact_maximum():
     lag = FrameLag()
-    lag.add(1003.5, 1000.0)
-    assert lag.max_s == pytest.approx(3.5)
-    assert lag.percentile(99) == pytest.approx(3.5)
+    lag.add(trusted_lag(1000.0, 1000.0 - TRUSTED_LAG_S), 1000.0)
+    assert lag.max_s == pytest.approx(TRUSTED_LAG_S)
+    assert lag.percentile(99) == pytest.approx(TRUSTED_LAG_S)
 
 
 def test_a_percentile_outside_0_100_is_refused():
@@ -49,7 +50,7 @@ def test_gc_pauses_time_every_collection_and_the_line_reads_back():
         pauses.remove()
     assert pauses.count[2] >= 1 and pauses.longest_s[2] > 0.0
     lag = FrameLag()
-    lag.add(1000.002, 1000.0)
+    lag.add(trusted_lag(1000.002, 1000.0), 1000.002)
     values = parse_timing_text('[vsem_sim_node] noise\n[vsem_sim_node] ' + timing_text(lag, pauses))
     assert values['reader_lag_max_ms'] == pytest.approx(2.0, abs=0.01)
     assert values['frames_read'] == 1
@@ -57,12 +58,12 @@ def test_gc_pauses_time_every_collection_and_the_line_reads_back():
     assert parse_timing_text('nothing here') is None
 
 
-def test_a_frame_is_dated_by_its_stamp_unless_the_stamp_is_missing_or_not_trusted():
-    assert sent_at(10.0, 5000.0, 5000.0 - 0.03) == pytest.approx(10.0 - 0.03)
-    assert sent_at(10.0, 5000.0, 0.0) == 10.0                        # no stamp
-    assert sent_at(10.0, 5000.0, 5000.0 - 3600.0) == 10.0            # the wall clock stepped
-    assert sent_at(10.0, 5000.0, 5000.0 + 0.002) == 10.0             # skew: not in the future
-    assert sent_at(10.0, 5000.0, 5000.0 + 1.0) == 10.0
+def test_a_frame_has_the_lag_of_its_stamp_unless_the_stamp_is_missing_or_not_trusted():
+    assert trusted_lag(5000.0, 5000.0 - 0.03) == pytest.approx(0.03)
+    assert trusted_lag(5000.0, 0.0) is None                          # no stamp
+    assert trusted_lag(5000.0, 5000.0 - 3600.0) is None              # the wall clock stepped
+    assert trusted_lag(5000.0, 5000.0 + 0.002) == 0.0                # skew: not in the future
+    assert trusted_lag(5000.0, 5000.0 + 1.0) is None
 
 
 def test_a_command_gap_says_whether_its_commands_never_came_or_came_late():

@@ -179,18 +179,14 @@ def test_the_texts_of_the_safe_state():
 
 
 def test_a_frame_is_dated_by_its_bus_timestamp_when_the_wall_clock_is_given(pair):
-    """``on_frame(now, message, wall)``: a state frame stamped 80 ms before ``wall`` was sent
-    80 ms before ``now``; with ``state_timeout`` 100 ms the device is silent 20 ms later."""
+    """``on_frame(now, message, lag)``: a state frame read 80 ms after it was on the bus was
+    sent 80 ms before ``now``; with ``state_timeout`` 100 ms the device is silent 20 ms later."""
     session, device = pair
     enabled(session, device)
     t = 0.05
     session.on_frame(t, device.message(proto.DeviceHeartbeat))
-    message = device.message(proto.DeviceState, 0.0, 0.0)
-    message.timestamp = 5000.0 - 0.08
-    session.on_frame(t, message, wall=5000.0)
-    heartbeat = device.message(proto.DeviceHeartbeat)
-    heartbeat.timestamp = 5000.0 - 0.08
-    session.on_frame(t, heartbeat, wall=5000.0)
+    session.on_frame(t, device.message(proto.DeviceState, 0.0, 0.0), lag=0.08)
+    session.on_frame(t, device.message(proto.DeviceHeartbeat), lag=0.08)
     before = session.supervisor.tick(t + LIMITS.state_timeout - 0.08 - 0.005)
     after = session.supervisor.tick(t + LIMITS.state_timeout - 0.08 + 0.005)
     assert not before.faults and not before.stall

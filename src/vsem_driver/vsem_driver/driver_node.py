@@ -492,10 +492,10 @@ class VsemDriverNode(LifecycleNode):
             self._publish_diagnostics()
 
     # -- frames (reader thread; under the lock) --------------------------------------------
-    def _on_frame(self, message: can.Message) -> None:
-        now, wall = time.monotonic(), time.time()   # the frame is dated by its bus timestamp
+    def _on_frame(self, message: can.Message, lag: float | None) -> None:
+        now = time.monotonic()   # the frame is dated by its bus timestamp: now - lag
         with self._lock:
-            report = self._session.on_frame(now, message, wall)
+            report = self._session.on_frame(now, message, lag)
             self._report(report)
         if report.state_frame:
             self._publish_state()

@@ -1,10 +1,12 @@
 """What delays a frame reader, measured in the process that reads: pure, no ROS.
 
 :class:`FrameLag` is the reader lag: per frame, the wall-clock time when the reader got it minus
-the bus's timestamp of that frame. python-can stamps every received frame in the ``time.time()``
-base: SocketCAN with the kernel's receive time, the loopback server (``transport.server_main``)
-with the time its shared virtual channel took the frame. A frame without a timestamp (0) is
-counted as untimed, never as lag.
+the bus's timestamp of that frame (:func:`trusted_lag`, computed once per frame by the reader,
+:class:`~vsem_driver.transport.BusReader`, which hands it on with the frame). python-can stamps
+every received frame in the ``time.time()`` base: SocketCAN with the kernel's receive time, the
+loopback server (``transport.server_main``) with the time its shared virtual channel took the
+frame. A frame without a timestamp (0), or with one that is not trusted, is counted as untimed,
+never as lag.
 
 :class:`GcPauses` times the interpreter's garbage collections (``gc.callbacks``): a collection
 holds the interpreter lock, and every thread of the process waits for it.
@@ -27,29 +29,28 @@ import time
 from .interface import (KEY_FRAMES_READ, KEY_GC_PAUSE_MAX_MS, KEY_READER_LAG_MAX_MS,
                         KEY_READER_LAG_P50_MS, KEY_READER_LAG_P99_MS)
 
-#: A bus timestamp dates its frame when the lag it gives lies within [-CLOCK_SKEW_S,
-#: TRUSTED_LAG_S] (:func:`sent_at`); outside it (a step of the wall clock, a foreign stamp) the
-#: frame is dated by its arrival.
+#: A bus timestamp gives a frame's lag when that lag lies within [-CLOCK_SKEW_S, TRUSTED_LAG_S]
+#: (:func:`trusted_lag`); outside it (a step of the wall clock, a foreign stamp) the frame is
+#: untimed, and dated by its arrival.
 CLOCK_SKEW_S = 0.005
 TRUSTED_LAG_S = 1.0
 
 #: Histogram bin of :class:`FrameLag` (s); percentiles are exact to within one bin.
 LAG_RESOLUTION_S = 1e-4
-#: Lags above this fall into the last bin (the maximum stays exact).
-LAG_RANGE_S = 1.0
+#: The histogram's range: every trusted lag falls in it.
+LAG_RANGE_S = TRUSTED_LAG_S
 
 
-def sent_at(arrival: float, wall: float, bus_timestamp: float) -> float:
-    """The time a frame was on the bus, on the clock of ``arrival`` (``time.monotonic()`` when
-    the reader got it; ``wall``: ``time.time()`` at that moment): ``arrival`` minus the lag its
-    bus timestamp gives, or ``arrival`` itself when the stamp is missing (0) or not trusted
-    (module constants)."""
+def trusted_lag(wall: float, bus_timestamp: float) -> float | None:
+    """How long ago (s, >= 0) a frame was on the bus: ``wall`` (``time.time()`` when the reader
+    got it) minus its bus timestamp, clipped at 0 within ``CLOCK_SKEW_S``; None when the stamp
+    is missing (0) or not trusted (the lag outside [-CLOCK_SKEW_S, TRUSTED_LAG_S])."""
     if not bus_timestamp > 0.0:
-        return arrival
+        return None
     lag = wall - bus_timestamp
     if not -CLOCK_SKEW_S <= lag <= TRUSTED_LAG_S:
-        return arrival
-    return arrival - max(0.0, lag)
+        return None
+    return max(0.0, lag)
 
 
 class FrameLag:
@@ -66,13 +67,12 @@ class FrameLag:
         self.max_s = 0.0
         self.max_at = 0.0   # arrival (time.time()) of the frame of the largest lag
 
-    def add(self, arrival: float, bus_timestamp: float) -> None:
-        """One frame: ``arrival`` (``time.time()`` when the reader got it) and its bus
-        timestamp (s, same base; 0: the interface gives none)."""
-        if not bus_timestamp > 0.0:
+    def add(self, lag: float | None, arrival: float) -> None:
+        """One frame: its :func:`trusted_lag` (s; None: untimed) and ``arrival``
+        (``time.time()`` when the reader got it)."""
+        if lag is None:
             self.untimed += 1
             return
-        lag = max(0.0, arrival - bus_timestamp)
         self._bins[min(int(lag / LAG_RESOLUTION_S), len(self._bins) - 1)] += 1
         self.count += 1
         if lag > self.max_s:
@@ -93,8 +93,6 @@ class FrameLag:
         for index, count in enumerate(bins):
             seen += count
             if seen >= rank and count:
-                if index == len(bins) - 1:   # beyond LAG_RANGE_S
-                    return self.max_s
                 return min((index + 1) * LAG_RESOLUTION_S, self.max_s)
         return self.max_s
 

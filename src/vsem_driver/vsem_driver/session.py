@@ -20,7 +20,6 @@ import can
 
 from . import protocol as proto
 from .interface import describe_faults
-from .reader_timing import sent_at
 from .safety import SafetySupervisor, TorqueOutput
 
 
@@ -82,13 +81,14 @@ class DeviceSession:
         return bus
 
     # -- frames in ---------------------------------------------------------------------------
-    def on_frame(self, now: float, message: can.Message, wall: float | None = None) -> Report:
+    def on_frame(self, now: float, message: can.Message, lag: float | None = None) -> Report:
         """A CAN message from the bus: an error frame, a malformed or foreign frame (CAN fault)
         or a device frame (to the supervisor).
 
-        ``wall`` (``time.time()`` at ``now``) dates the state and heartbeat frames by their bus
-        timestamp (:func:`~vsem_driver.reader_timing.sent_at`), so that a reader that lags the
-        bus does not make the device look fresher than it is; None: by ``now``."""
+        ``lag`` (s, from the frame's bus timestamp:
+        :func:`~vsem_driver.reader_timing.trusted_lag`) dates the state and heartbeat frames at
+        ``now - lag``, so that a reader that lags the bus does not make the device look fresher
+        than it is; None: at ``now``."""
         supervisor = self.supervisor
         if message.is_error_frame:
             return self.apply(now, supervisor.on_can_error(now, error_frame_text(message)))
@@ -103,7 +103,7 @@ class DeviceSession:
             self._device_counters.clear()   # resynchronise on the next frames
             return self.apply(now, supervisor.on_can_error(now, f'malformed frame: {error}'))
         self._device_counters[type(frame)] = frame.counter
-        sent = now if wall is None else sent_at(now, wall, message.timestamp)
+        sent = now if lag is None else now - lag
         if isinstance(frame, proto.DeviceState):
             self.state = frame
             output = supervisor.on_device_state(now, frame.angle, frame.velocity, sent=sent)

@@ -31,7 +31,7 @@ from .interface import (EVENT_QOS, SIM_NODE, STREAM_QOS, TOPIC_EXTERNAL_TORQUE,
                         TOPIC_INTACT_JOINT_STATES, TOPIC_SIM_INJECT_FAULT, ankle_sample)
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
-from .reader_timing import FrameLag, GcPauses, timing_text
+from .reader_timing import FrameLag, GcPauses, timing_text, trusted_lag
 from .runtime import NodeConfigurationError, run_node
 from .sim_model import (FaultInjection, HumanCoupling, IntactJoint, SimParameterError,
                         SimParameters, SimulatedDevice, SimulatedVsem)
@@ -180,7 +180,8 @@ class VsemSimNode(Node):
                 return
             if message is None:
                 return
-            self._lag.add(time.time(), message.timestamp)
+            wall = time.time()
+            self._lag.add(trusted_lag(wall, message.timestamp), wall)
             try:
                 rejected = self._device.on_host_message(now, message, faults)
             except proto.ProtocolError as error:

@@ -29,7 +29,7 @@ import can
 from can_remote import RemoteBus, RemoteServer
 from can_remote.websocket import WebsocketClosed
 
-from .reader_timing import FrameLag
+from .reader_timing import FrameLag, trusted_lag
 
 LOOPBACK_HOST = '127.0.0.1'
 #: Name of the virtual channel the loopback server's clients share.
@@ -117,15 +117,17 @@ def open_bus(interface: str = 'socketcan', channel: str = 'can0', **kwargs) -> c
 
 
 class BusReader:
-    """A thread that receives frames from ``bus`` and hands each to ``on_frame``.
+    """A thread that receives frames from ``bus`` and hands each to ``on_frame(message, lag)``.
 
+    ``lag`` is how long ago the frame was on the bus (s, by its bus timestamp:
+    :func:`~vsem_driver.reader_timing.trusted_lag`; None: untimed), computed once here; the
+    reader's ``lag`` collects it (:class:`~vsem_driver.reader_timing.FrameLag`).
     Unlike ``can.Notifier`` it stops at the first bus error (after calling ``on_error`` once):
     a closed or failed bus is reported, never spun on. Error frames (``is_error_frame``) are
-    passed to ``on_frame`` like any frame; the caller decides what they mean. ``lag`` measures
-    how late each frame reaches this thread (:class:`~vsem_driver.reader_timing.FrameLag`).
+    passed to ``on_frame`` like any frame; the caller decides what they mean.
     """
 
-    def __init__(self, bus: can.BusABC, on_frame: Callable[[can.Message], None],
+    def __init__(self, bus: can.BusABC, on_frame: Callable[[can.Message, float | None], None],
                  on_error: Callable[[Exception], None], name: str = 'can-reader'):
         self._bus = bus
         self._on_frame = on_frame
@@ -146,8 +148,10 @@ class BusReader:
                     self._on_error(error)
                 return
             if message is not None and not self._stop.is_set():
-                self.lag.add(time.time(), message.timestamp)
-                self._on_frame(message)
+                wall = time.time()
+                lag = trusted_lag(wall, message.timestamp)
+                self.lag.add(lag, wall)
+                self._on_frame(message, lag)
 
     def stop(self, timeout: float = 2.0) -> None:
         """Stop the thread (returns within about ``READ_TIMEOUT_S``)."""
