@@ -89,19 +89,8 @@ def assert_safe_state_within_watchdog(vsem, t_fault: float, fault_bit: int) -> N
     assert_torque_frames_within_limits(vsem)
 
 
-# 1 s timeouts for the tests of frame-by-frame behaviour: a stall of the test process's command
-# stream (200 ms seen in a run) or of the simulator's state frames on a loaded machine is not a
-# stream stall there (a latched timeout's zero frame once showed as a 120 N*m step in the rate
-# limit test); the timeouts have their own tests
-STALL_TOLERANT = {'driver_args': ('-p', 'safety.command_timeout:=1.0',
-                                  '-p', 'safety.state_timeout:=1.0',
-                                  '-p', 'safety.device_heartbeat_timeout:=1.0',
-                                  '-p', 'safety.ride_through_max_stall:=2.0'),
-                  'sim_args': ('-p', 'host_heartbeat_timeout:=1.0')}
-
-
 def test_closed_loop_torque_profile(vsem_factory):
-    vsem = vsem_factory(**STALL_TOLERANT)
+    vsem = vsem_factory()
     # N*m, Hz: the angle stays within the range of motion; well below the joint's resonance
     amplitude, frequency = 8.0, 0.5
 
@@ -109,6 +98,7 @@ def test_closed_loop_torque_profile(vsem_factory):
         return amplitude * math.sin(2 * math.pi * frequency * t)
     start = vsem.stream(profile)
     vsem.spin(2.5)
+    vsem.assert_no_stop()   # the simulator profile's timeouts: nothing rode through
     stop = vsem.stop_stream()
     vsem.spin(WATCHDOG / 2)   # the last frames arrive; the watchdog has not fired yet
     enable = [t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable]
@@ -216,8 +206,7 @@ def test_invalid_command_read_after_a_pause_of_the_driver(vsem):
 
 
 def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
-    vsem = vsem_factory(driver_args=STALL_TOLERANT['driver_args'],
-                        sim_args=STALL_TOLERANT['sim_args'] + GRIP)
+    vsem = vsem_factory(sim_args=GRIP)
     vsem.publish_intact(0.0, 0.0, 0.0)
     enable_and_stream(vsem, lambda t: 0.0, seconds=0.2)
     t_step = time.monotonic()
@@ -240,7 +229,7 @@ def test_rate_limit_and_saturation_frame_by_frame(vsem_factory):
     # and the device delivered it: loadcell near max_torque while held
     held = [s.loadcell_torque for t, s in vsem.states if t_step + 0.4 <= t <= t_step + 0.8]
     assert np.median(held) == pytest.approx(LIMITS.max_torque, rel=0.05)
-    assert vsem.last_state().driver_fault_bits == 0
+    vsem.assert_no_stop()
     assert_torque_frames_within_limits(vsem)
 
 
