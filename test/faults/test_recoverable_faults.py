@@ -15,10 +15,13 @@ import time
 from typing import Callable
 
 import pytest
+import yaml
+from emg_ankle_control import profiles
 from emg_ankle_msgs.msg import AnkleTorque
 from fault_loop import DRIVER_STATUS, LIMITS, SCHEDULING, TICK, WATCHDOG, record_time
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
+from rosgraph import CONFIG
 from vsem_harness import QOS
 
 from vsem_driver import protocol as proto
@@ -117,6 +120,15 @@ def test_device_switches_its_motor_off(shared_loop, repeat):
 
 DEAF_S = 0.5   # s the device misses the host's frames: past its 0.2 s host-heartbeat timeout,
 #                well inside the driver's ride_through_max_stall (1 s)
+# Limp, the ankle under the simulated person's load settles within tens of ms where the
+# person's coupling alone holds it: about ``angle - loadcell_torque / K_h`` (the torque the
+# motor delivers now, gone; K_h the person's coupling stiffness). Where that is beyond the hard
+# limit the limp ankle latches FAULT_RANGE_OF_MOTION (the rule of
+# test_at_the_hard_limit_the_ankle_goes_limp_onto_its_end_stop, not this case's): the device is
+# made deaf only while it is at least DEAF_LIMIT_MARGIN rad inside the range.
+COUPLING_STIFFNESS = yaml.safe_load((CONFIG / profiles.SIMULATED_PERSON).read_text())[
+    'vsem_sim_node']['ros__parameters']['human_coupling_stiffness']
+DEAF_LIMIT_MARGIN = 0.05
 
 
 def _wait_no_stall_in_window(loop) -> None:
@@ -133,7 +145,8 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
     """The device misses the host's frames for longer than its host-heartbeat timeout (a stall
     between driver and device) and switches its motor off: the driver rides it through (safe
     state at once, no latched fault) and, once the device hears it again, enables the motor
-    again without an operator: the person does not feel the ankle go limp for good."""
+    again without an operator: the person does not feel the ankle go limp for good. Injected
+    while the limp ankle would stay inside its range (``DEAF_LIMIT_MARGIN``)."""
     loop, vsem = shared_loop, shared_loop.vsem
     clears: list[float] = []   # when each injection was cleared
 
@@ -144,6 +157,13 @@ def test_device_misses_the_host_then_the_loop_resumes_by_itself(shared_loop, rep
         clears.append(time.monotonic())
         return t
     _wait_no_stall_in_window(loop)
+
+    def away_from_the_limit():
+        state = vsem.last_state()
+        limp = state.ankle_angle - state.loadcell_torque / COUPLING_STIFFNESS
+        return (LIMITS.min_ankle_angle + DEAF_LIMIT_MARGIN <= limp
+                <= LIMITS.max_ankle_angle - DEAF_LIMIT_MARGIN)
+    assert vsem.spin_until(away_from_the_limit, 15.0), vsem.evidence(time.monotonic() - 15.0)
     t_inject = _inject_while_driving(loop, deaf_for_a_while)
     t_clear = clears[-1]
 
