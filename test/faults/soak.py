@@ -90,6 +90,9 @@ class Soak:
         self.unexplained: dict[str, int] = {f'{n}.{k}': 0 for n, k in STOP_COUNTERS}
         self._stop_seen: dict[tuple[str, str], tuple[float, int]] = {}
         self._diagnostics_scanned_to = -math.inf
+        # the stop counters are judged from here on (start_judging): before, the graph starts
+        # (msk_node withholds its commands until the first angle reaches it)
+        self._judged_from = math.inf
 
     # -- frames ------------------------------------------------------------------------------
     def scan(self, keep: float = KEEP_FRAMES_S) -> None:
@@ -121,12 +124,17 @@ class Soak:
                         self._attribute(key, t, int(kv.value))
         self.loop.diagnostics[:] = [(t, d) for t, d in self.loop.diagnostics if t >= horizon]
 
+    def start_judging(self) -> None:
+        """From now on every increase of a stop counter is judged (the loop runs)."""
+        self.scan()
+        self._judged_from = time.monotonic()
+
     def _attribute(self, key: tuple[str, str], t: float, value: int) -> None:
         """An increase of a stop counter between two reports is injected when that interval
         meets the window of an injected fault; otherwise it is counted as unexplained."""
         previous = self._stop_seen.get(key)
         self._stop_seen[key] = (t, value)
-        if previous is None:   # the first report: the start, which wait_running checked
+        if previous is None or t < self._judged_from:   # a report of the start-up
             return
         seen_t, seen = previous
         if value > seen and not any(start <= t and seen_t <= end for start, end in self.windows):
@@ -221,8 +229,8 @@ def run(minutes: float, seed: int, log_dir: Path) -> dict:
     soak = None
     try:
         soak = Soak(graph, seed, minutes)
-        soak.wait(5.0)            # settle before the memory baseline
-        soak.scan()
+        soak.wait(5.0)            # settle before the memory baseline and the stop budget
+        soak.start_judging()
         rss_start = soak.rss()
         end = time.monotonic() + 60.0 * minutes
         while time.monotonic() < end:
