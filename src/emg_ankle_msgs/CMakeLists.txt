@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MuscleState.msg"
   "msg/MskState.msg"
   "msg/AnkleTorque.msg"
+  "msg/CommandLatency.msg"
   "msg/ProsthesisState.msg"
   "srv/CalibrateMvc.srv"
   "srv/SetEnabled.srv"

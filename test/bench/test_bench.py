@@ -181,26 +181,22 @@ def test_loopback_transport_benchmark_prints_its_figures():
     assert all(int(received) > 0 and int(sent) > 0 for _, _, received, sent in rows), out
 
 
-@pytest.mark.timeout(120)
-@pytest.mark.parametrize('travel_fraction', [0.0, 0.2, 0.45])
-def test_every_command_and_its_frame_fall_in_the_same_window(travel_fraction):
-    """Commands on a 10 ms packet grid, each frame placed one latency message's travel after its
-    command's stamp: whatever the phase of each edge of the measured window against the grid,
-    the window holds every command stamped in [start, end) and exactly their frames."""
-    period_ns = 10e6
+def test_commands_without_frame_counts_the_commands_whose_frame_never_came():
+    """Frames are matched to their commands by sequence number: a frame whose latency message
+    arrives late, or after the window, still belongs to its command, and a frame of a command
+    outside the window counts for nothing; the count can never be negative."""
+    period_ns = 10_000_000
     stamps = [int(3e9 + k * period_ns) for k in range(200)]
     commands = [(k, stamp, stamp + 2_000_000) for k, stamp in enumerate(stamps)]
-    latency_s = 0.0015
-    latency = [(latency_s, stamp + latency_s * 1e9 + travel_fraction * period_ns)
-               for stamp in stamps]
-    phases = range(0, int(period_ns), 500_000)
-    for start_phase in phases:
-        for end_phase in phases:
-            start, end = stamps[20] + start_phase, stamps[150] + end_phase
-            window = live._packet_window(commands, start, end, period_ns)
-            n_commands, frames = live._commands_and_frames(commands, latency, window)
-            stamped = sum(1 for stamp in stamps if start <= stamp < end)
-            assert n_commands == len(frames) == stamped, (start_phase, end_phase, window)
+    # every command's frame but those of 50..52, reported half a second late
+    latency = [(k, 0.0015, stamp + 500_000_000) for k, stamp in enumerate(stamps)
+               if k not in (50, 51, 52)]
+    window = (stamps[20] + 3, stamps[150] + 3)   # commands 21..150
+    n_commands, frames, without_frame = live._commands_and_frames(commands, latency, window)
+    assert (n_commands, len(frames), without_frame) == (130, 127, 3)
+    # frames with no command in the window (a command the probe missed) are not counted
+    assert live._commands_and_frames(commands[:100], latency, window)[1:] == (
+        [(0.0015, stamps[k] + 500_000_000) for k in range(21, 100) if k not in (50, 51, 52)], 3)
 
 
 def test_realtime_bare_chain_runs_under_sched_fifo():

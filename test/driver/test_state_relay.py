@@ -113,5 +113,14 @@ def test_the_driver_snapshot_becomes_the_messages_that_have_a_subscriber():
 @pytest.mark.parametrize('expand', [publish_as_given, relay_messages])
 def test_any_other_payload_is_the_message_of_its_topic_while_it_has_a_subscriber(expand):
     message = Float64(data=1.0)
-    assert list(expand('latency', message, lambda key: key == 'latency')) == [('latency', message)]
-    assert list(expand('latency', message, lambda key: False)) == []
+    assert list(expand('diagnostics', message, lambda key: key == 'diagnostics')) == [
+        ('diagnostics', message)]
+    assert list(expand('diagnostics', message, lambda key: False)) == []
+
+
+def test_a_frame_latency_becomes_a_command_latency_with_its_command_stamp_and_sequence():
+    (key, message), = relay_messages('latency', (1_500_000_000, 42, 0.003), lambda key: True)
+    assert key == 'latency'
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == (1, 500_000_000)
+    assert (message.sequence, message.latency) == (42, 0.003)
+    assert list(relay_messages('latency', (1, 2, 0.1), lambda key: False)) == []

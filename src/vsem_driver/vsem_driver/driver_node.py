@@ -41,8 +41,8 @@ from typing import NamedTuple
 
 import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from std_msgs.msg import Float64, Header
-from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from std_msgs.msg import Header
+from emg_ankle_msgs.msg import AnkleTorque, CommandLatency, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -94,9 +94,10 @@ PARAMETERS = {
                              '\'\' = commands are not authenticated'),
     'command_max_age': (1.0, 'with command_key_file: largest |now - header.stamp| of an '
                              'accepted command, s'),
-    'publish_command_latency': (False, 'publish ~/command_latency (std_msgs/Float64, s): the time '
-                                       'from a command\'s header.stamp (EMG acquisition) to the '
-                                       'return of bus.send() of its torque frame (benchmarks)'),
+    'publish_command_latency': (False, 'publish ~/command_latency (CommandLatency): per torque '
+                                       'frame, its command\'s stamp and sequence, and the time '
+                                       'from that stamp (EMG acquisition) to the return of '
+                                       'bus.send() of the frame, s (benchmarks)'),
     **dataclass_table(SafetyLimits, SAFETY_PARAMETER_GROUP),
 }
 
@@ -120,8 +121,15 @@ class DeviceSnapshot(NamedTuple):
 
 def relay_messages(key, payload, wanted):
     """The relay's ``expand`` (runs in its child): a :class:`DeviceSnapshot` under ``'device'``
-    becomes the state and joint-state messages that have a subscriber; any other payload is the
-    message of the topic ``key``."""
+    becomes the state and joint-state messages that have a subscriber, ``(stamp ns, sequence,
+    latency s)`` under ``'latency'`` a ``CommandLatency``; any other payload is the message of
+    the topic ``key``."""
+    if key == 'latency':
+        if wanted('latency'):
+            stamp_ns, sequence, latency = payload
+            yield 'latency', CommandLatency(header=Header(stamp=ns_to_stamp(stamp_ns)),
+                                            sequence=sequence, latency=latency)
+        return
     if key != 'device':
         yield from publish_as_given(key, payload, wanted)
         return
@@ -174,8 +182,8 @@ class VsemDriverNode(LifecycleNode):
                   'diagnostics': (DiagnosticArray, TOPIC_DIAGNOSTICS, EVENT_QOS)}
         self._publish_latency = self.get_parameter('publish_command_latency').value
         if self._publish_latency:
-            topics['latency'] = (Float64, self.resolve_topic_name(TOPIC_COMMAND_LATENCY),
-                                 STREAM_QOS)
+            topics['latency'] = (CommandLatency,
+                                 self.resolve_topic_name(TOPIC_COMMAND_LATENCY), STREAM_QOS)
         self._relay = StateRelay(f'{self.get_name()}_relay', self.get_namespace(), topics,
                                  self._on_relay_lost, expand=relay_messages)
         self._command_subscription = self.create_subscription(
@@ -412,7 +420,7 @@ class VsemDriverNode(LifecycleNode):
                 return
             report = self._apply(now, self._supervisor.on_command(now, msg.torque, age))
         if report.torque_frame_sent and self._publish_latency:
-            self._relay.put('latency', Float64(data=stamp_age_s(
+            self._relay.put('latency', (stamp_to_ns(msg.header.stamp), msg.sequence, stamp_age_s(
                 msg.header.stamp, self.get_clock().now().nanoseconds)))
 
     def _request_enable(self, now: float) -> tuple[bool, str]:

@@ -7,11 +7,11 @@ bus, with ``--set`` for the sample rate and packet size, the driver's
 ``config/sim/person.yaml`` and device / watchdog timeouts of 1 s (``BENCH_TIMEOUTS``). A probe
 in this process subscribes:
 
-- ``/vsem_driver_node/command_latency`` (``Float64``): seconds from the ``AnkleTorque`` stamp
-  (acquisition time of the packet's last EMG sample) to the return of ``bus.send()`` of its torque
-  frame, published by the driver for every frame written;
+- ``/vsem_driver_node/command_latency`` (``CommandLatency``): per torque frame written, its
+  command's sequence number and the seconds from the ``AnkleTorque`` stamp (acquisition time of
+  the packet's last EMG sample) to the return of ``bus.send()`` of the frame;
 - ``/emg/raw`` and ``/ankle/torque_command``: sequence gaps (lost packets / withheld commands),
-  and the torque commands vs the frames written in the same stamp window.
+  and which torque commands stamped in the window got their frame (by sequence number).
 
 CPU per process: ``psutil`` CPU time over the measured window / wall time (100 % = one core);
 the driver's figure includes its state-relay child process.
@@ -28,7 +28,6 @@ SIGKILL by process id) at the end of the window.
 """
 from __future__ import annotations
 
-import bisect
 import os
 import re
 import resource
@@ -129,7 +128,7 @@ class Recording:
 
     raw: list = field(default_factory=list)
     command: list = field(default_factory=list)
-    latency: list = field(default_factory=list)  # (latency s, receipt ns)
+    latency: list = field(default_factory=list)  # (sequence, latency s, receipt ns)
 
 
 class Probe:
@@ -138,9 +137,7 @@ class Probe:
     def __init__(self, domain_id: int, topics: Topics) -> None:
         import rclpy
         from rclpy.context import Context
-        from std_msgs.msg import Float64
-
-        from emg_ankle_msgs.msg import AnkleTorque, EmgSamples
+        from emg_ankle_msgs.msg import AnkleTorque, CommandLatency, EmgSamples
         from vsem_driver.runtime import make_executor
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
@@ -166,12 +163,14 @@ class Probe:
             record_raw(msg)
 
         def latency(msg):
-            self.recording.latency.append((msg.data, self.clock.now().nanoseconds))
+            self.recording.latency.append((msg.sequence, msg.latency,
+                                           self.clock.now().nanoseconds))
 
         self.node.create_subscription(EmgSamples, topics.raw, raw, STREAM_QOS.profile())
         self.node.create_subscription(AnkleTorque, topics.command,
                                       stamped(self.recording.command), STREAM_QOS.profile())
-        self.node.create_subscription(Float64, topics.latency, latency, STREAM_QOS.profile())
+        self.node.create_subscription(CommandLatency, topics.latency, latency,
+                                      STREAM_QOS.profile())
 
     def nodes_on_domain(self) -> list[str]:
         return [name for name, _ in self.node.get_node_names_and_namespaces()
@@ -303,6 +302,8 @@ class RunResult:
     command_gaps: int
     commands: int
     frames: int
+    #: commands stamped in the window whose torque frame never came (by sequence number)
+    commands_without_frame: int
     cpu: dict
     stages: dict
     problems: list
@@ -318,36 +319,19 @@ class RunResult:
                     'p50': percentile(50), 'p99': percentile(99),
                     'max': float(ms.max()) if ms.size else np.nan},
                 'lost_emg_packets': self.raw_gaps, 'lost_commands': self.command_gaps,
-                'commands_without_frame': self.commands - self.frames,
+                'commands_without_frame': self.commands_without_frame,
                 'cpu_percent': self.cpu, 'scheduling': self.scheduling, 'stages_ms': self.stages,
                 'reader_timing': self.reader_timing, 'problems': self.problems}
 
 
-def _packet_window(command_rows: list, start: int, end: int,
-                   period_ns: float) -> tuple[float, float]:
-    """The stamp window [start, end) (ns) with each edge moved to half a packet period before
-    the first command stamped at or after it.
-
-    A frame is placed at receipt - latency = its command's stamp + the travel of the latency
-    message (well under half a period), so with the edges between the packet stamps a command
-    and its frame are always on the same side of each edge.
-    """
-    stamps = sorted(stamp for _, stamp, _ in command_rows)
-
-    def edge(t: int) -> float:
-        first_after = bisect.bisect_left(stamps, t)
-        return stamps[first_after] - period_ns / 2 if first_after < len(stamps) else float(t)
-    return edge(start), edge(end)
-
-
 def _commands_and_frames(command_rows: list, latency_rows: list,
-                         window: tuple[float, float]) -> tuple[int, list]:
-    """The number of commands stamped in ``window``, and the (latency s, receipt ns) of the
-    frames placed in it (at receipt - latency)."""
-    commands = sum(1 for _, stamp, _ in command_rows if window[0] <= stamp < window[1])
-    frames = [(value, receipt) for value, receipt in latency_rows
-              if window[0] <= receipt - value * 1e9 < window[1]]
-    return commands, frames
+                         window: tuple[int, int]) -> tuple[int, list, int]:
+    """The commands stamped in ``window`` (ns), the (latency s, receipt ns) of their torque
+    frames, matched by sequence number, and how many of those commands have no frame (>= 0)."""
+    sequences = {seq for seq, stamp, _ in command_rows if window[0] <= stamp < window[1]}
+    frames = [(value, receipt) for seq, value, receipt in latency_rows if seq in sequences]
+    framed = {seq for seq, _, _ in latency_rows if seq in sequences}
+    return len(sequences), frames, len(sequences - framed)
 
 
 def _gaps(rows: list, window: tuple[int, int]) -> int:
@@ -359,7 +343,7 @@ def _gaps(rows: list, window: tuple[int, int]) -> int:
 
 
 def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psutil.Process],
-             alive, rate: float, samples_per_packet: int) -> RunResult:
+             alive, samples_per_packet: int) -> RunResult:
     """Wait for the latency stream, warm up, and measure ``seconds`` of it."""
     problems = []
     recording = probe.recording
@@ -375,7 +359,6 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
     usage = cpu.stop()
     if not running:
         problems.append('a process of the run stopped during the measurement')
-    packet_period = samples_per_packet / rate
     expected = samples_per_packet
     if probe.samples_per_packet != {expected}:
         problems.append(f'EMG packets of {sorted(probe.samples_per_packet)} samples, expected '
@@ -390,9 +373,9 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
                       until=lambda: recording.command and recording.command[-1][1] >= end):
         problems.append(f'no command stamped after the window within {CATCH_UP_TIMEOUT_S:g} s')
     probe.spin(DRAIN_S, alive=alive)
-    period_ns = packet_period * 1e9
-    window = _packet_window(recording.command, start, end, period_ns)
-    commands, frames_in = _commands_and_frames(recording.command, recording.latency, window)
+    window = (start, end)
+    commands, frames_in, without_frame = _commands_and_frames(recording.command,
+                                                              recording.latency, window)
     latency = np.array([value for value, _ in frames_in])
     stages = {}
     for name, rows in (('stamp_to_raw_at_probe', recording.raw),
@@ -410,7 +393,7 @@ def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psut
                         f'(stamp -> command, p50), it lacks CPU')
     return RunResult(label, (window[1] - window[0]) * 1e-9, latency,
                      _gaps(recording.raw, window), _gaps(recording.command, window), commands,
-                     len(frames_in), usage, stages, problems, scheduling)
+                     len(frames_in), without_frame, usage, stages, problems, scheduling)
 
 
 def reader_timing(node_logs: Path) -> dict:
@@ -486,7 +469,7 @@ def run_graph(seconds: float, rate: float = 1000.0, samples_per_packet: int = 1,
                 raise RuntimeError(f'the graph did not come up: {Path(output.name).read_text()[-2000:]}')
             processes = graph_processes(process.pid)
             result = _measure(probe, label, seconds, processes,
-                              alive=lambda: process.poll() is None, rate=rate,
+                              alive=lambda: process.poll() is None,
                               samples_per_packet=samples_per_packet)
             # faults of the driver up to the end of the measurement (not of the shutdown)
             text = Path(output.name).read_text(errors='replace')
@@ -527,7 +510,7 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
         processes = {f'relay_{stage}': psutil.Process(p.pid)
                      for stage, p in zip(reversed(RELAY_STAGES), started)}
         return _measure(probe, label, seconds, processes,
-                        alive=lambda: all(p.poll() is None for p in started), rate=rate,
+                        alive=lambda: all(p.poll() is None for p in started),
                         samples_per_packet=samples_per_packet)
     finally:
         for p in started:
@@ -554,7 +537,8 @@ def _latency_figures(prefix: str, run: RunResult, note: str) -> list[Figure]:
         Figure(f'{prefix}.lost_commands', s['lost_commands'], 'commands', '<= 0',
                'sequence gaps on /ankle/torque_command at the probe'),
         Figure(f'{prefix}.commands_without_frame', s['commands_without_frame'], 'commands',
-               '<= 0', 'torque commands minus torque frames written, same stamp window'),
+               '<= 0', 'torque commands stamped in the window whose torque frame was never '
+               'written (matched by sequence)'),
     ]
 
 

@@ -13,8 +13,9 @@ message types and sizes, with its executor (``vsem_driver.runtime.run_node``, i.
   (2 channels x N samples) on ``PREFIX/hop0``, stamped with that last sample's time;
 - ``activation``: ``EmgSamples`` -> ``MuscleActivation`` (6 arrays of N) on ``PREFIX/hop1``;
 - ``msk``: ``MuscleActivation`` -> ``AnkleTorque`` on ``PREFIX/hop2``;
-- ``sink``: ``AnkleTorque`` -> ``std_msgs/Float64`` on ``PREFIX/command_latency``: seconds from
-  the command's stamp to its receipt (the driver's ``command_latency`` without the CAN write).
+- ``sink``: ``AnkleTorque`` -> ``CommandLatency`` on ``PREFIX/command_latency``: the command's
+  stamp and sequence, and seconds from its stamp to its receipt (the driver's
+  ``command_latency`` without the CAN write).
 
 Header and sequence pass unchanged. Every process stops by itself after ``--lifetime`` seconds
 (and on Ctrl-C / SIGTERM).
@@ -29,12 +30,12 @@ import threading
 
 import numpy as np
 from rclpy.node import Node
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Header
 
 from emg_ankle_control.topics import (EMG_CHANNELS, STREAM_QOS, activation_arrays,
                                       activation_message, emg_message, emg_samples, ns_to_stamp,
                                       packets_due, sample_offset_ns, stamp_age_s)
-from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation
+from emg_ankle_msgs.msg import AnkleTorque, CommandLatency, EmgSamples, MuscleActivation
 from vsem_driver.runtime import run_node
 
 DEFAULT_PREFIX = '/bench'   # the topics of the chain: <prefix>/hop<k>, <prefix>/command_latency
@@ -69,7 +70,7 @@ class RelayNode(Node):
         callbacks = {'activation': self.on_emg, 'msk': self.on_activation,
                      'sink': self.on_command}
         if stage == 'sink':
-            self.publisher = self.create_publisher(Float64, f'{prefix}/{LATENCY_TOPIC}',
+            self.publisher = self.create_publisher(CommandLatency, f'{prefix}/{LATENCY_TOPIC}',
                                                    qos)
         else:
             output = MuscleActivation if stage == 'activation' else AnkleTorque
@@ -106,7 +107,8 @@ class RelayNode(Node):
 
     def on_command(self, msg: AnkleTorque) -> None:
         now = self.get_clock().now().nanoseconds
-        self.publisher.publish(Float64(data=stamp_age_s(msg.header.stamp, now)))
+        self.publisher.publish(CommandLatency(header=msg.header, sequence=msg.sequence,
+                                              latency=stamp_age_s(msg.header.stamp, now)))
 
 
 def _stop_after(seconds: float) -> None:

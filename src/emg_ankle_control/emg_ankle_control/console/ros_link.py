@@ -28,7 +28,6 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Float64
 
 from emg_ankle_control.console import state
 from emg_ankle_control.model import parameters as model_parameters
@@ -40,7 +39,8 @@ from emg_ankle_control.topics import (ACTIVATION_NODE, BAG_RECORD_NODE, DRIVER_N
                                       TOPIC_TORQUE_COMMAND, ActivationPacketError,
                                       activation_arrays, driver_name, full_name,
                                       monitor_qos_profile, stamp_age_s)
-from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MuscleActivation, ProsthesisState
+from emg_ankle_msgs.msg import (AnkleTorque, CommandLatency, EmgSamples, MuscleActivation,
+                                ProsthesisState)
 from emg_ankle_msgs.srv import CalibrateMvc, SetEnabled
 from vsem_driver.interface import DRIVER_STATUS_NAME, safety_parameter
 from vsem_driver.runtime import make_executor
@@ -193,7 +193,7 @@ class RosLink:
                 lambda data, topic=topic, kind=kind: self._on_stream(topic, kind, data),
                 qos, raw=True)
         node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, qos)
-        node.create_subscription(Float64, COMMAND_LATENCY, self._on_command_latency, qos)
+        node.create_subscription(CommandLatency, COMMAND_LATENCY, self._on_command_latency, qos)
         self._set_enabled = node.create_client(SetEnabled, SET_ENABLED)
         self._calibrate = node.create_client(CalibrateMvc, CALIBRATE)
         self._parameters = {name: AsyncParameterClient(node, name)
@@ -252,9 +252,9 @@ class RosLink:
                     self.activation_status = status.message
                     self.quality = state.emg_quality(status.message)
 
-    def _on_command_latency(self, msg: Float64) -> None:
+    def _on_command_latency(self, msg: CommandLatency) -> None:
         with self._lock:
-            self.command_latency.add(time.monotonic(), msg.data)
+            self.command_latency.add(time.monotonic(), msg.latency)
 
     def _update_nodes(self) -> None:
         names = {name for name, _ in self._node.get_node_names_and_namespaces()}
