@@ -36,7 +36,8 @@
 #   --set N:P:=V      one more parameter for node N, e.g. --set msk_node:angle_source:=intact
 #                     (written to LOG_DIR/overrides.yaml, the last parameter file of every node)
 #   --realtime PRIO   the control nodes (acquisition, activation, MSK, driver) run under
-#                     SCHED_FIFO at priority PRIO (1-99, `chrt --fifo`); never the simulated
+#                     SCHED_FIFO at priority PRIO (1-99, `chrt --fifo`) from the moment the
+#                     graph is up (they start under normal scheduling); never the simulated
 #                     hardware. Refused if this user may not (docs/realtime.md)
 #   --dry-run         the same checks, then each node's effective parameters (files merged,
 #                     overrides applied) as YAML under its name; starts nothing
@@ -116,10 +117,10 @@ fi
 for f in "$PARAMS" "$GRAPH" "$DRIVER" "$PROTOCOL" "${SIM_FILES[@]}"; do
   [ -f "$f" ] || { echo "start_graph.sh: $f does not exist" >&2; exit 2; }
 done
-# --realtime: checked before anything starts; the control nodes get `chrt --fifo` (all their
-# threads, DDS's included, inherit it), the simulated hardware never (it stands for the device's
-# own processor)
-CONTROL_PREFIX=()
+# --realtime: checked before anything starts. The control nodes start under normal scheduling
+# (their interpreters' start-up under SCHED_FIFO kept the simulated hardware off both cores for
+# up to 0.75 s) and are raised to SCHED_FIFO once the graph is up (raise_realtime); the
+# simulated hardware never is (it stands for the device's own processor).
 if [ -n "$REALTIME" ]; then
   if ! [[ $REALTIME =~ ^[0-9]+$ ]] || [ "$REALTIME" -lt 1 ] || [ "$REALTIME" -gt 99 ]; then
     echo "start_graph.sh: --realtime $REALTIME is not a SCHED_FIFO priority: use an integer in [1, 99]" >&2
@@ -130,7 +131,6 @@ if [ -n "$REALTIME" ]; then
       "(the rtprio limit is $(ulimit -r); it needs rtprio >= $REALTIME or CAP_SYS_NICE: see docs/realtime.md)" >&2
     exit 2
   fi
-  CONTROL_PREFIX=(chrt --fifo "$REALTIME")
 fi
 declare -A PIDS=()
 ORDER=()
@@ -166,12 +166,10 @@ PY
 start() {
   local name=$1 pkg=$2 exe=$3; shift 3
   local path=$ROOT/install/$pkg/lib/$pkg/$exe
-  local prefix=()
-  case "$name" in can_bus|vsem_sim_node) ;; *) prefix=("${CONTROL_PREFIX[@]}") ;; esac
   [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
   # the log pipe ignores Ctrl-C (it reaches the whole process group): it ends when the node
   # closes its output, so what the node says while it stops is kept
-  "${prefix[@]}" "$path" "$@" > >(trap '' INT; sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  "$path" "$@" > >(trap '' INT; sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
   PIDS[$name]=$!
   ORDER+=("$name")
 }
@@ -286,6 +284,22 @@ BRING_UP=()
 [ "$PROFILE" = device ] && BRING_UP=(--activate vsem_driver_node)
 if ! python -m emg_ankle_control.cli.wait_for_nodes "${NODES[@]}" --timeout 30 "${BRING_UP[@]}"; then
   echo "start_graph.sh: the graph did not come up (logs in $LOG_DIR)" >&2
+  stop_all; exit 1
+fi
+# raise_realtime: every thread of each control node (chrt --all-tasks: DDS's included) and the
+# driver's state-relay child to SCHED_FIFO $REALTIME; threads started later inherit it
+raise_realtime() {
+  local name pid task
+  for name in "${ORDER[@]}"; do
+    case "$name" in can_bus|vsem_sim_node) continue ;; esac
+    pid=${PIDS[$name]}
+    for task in "$pid" $(pgrep -P "$pid" -f multiprocessing); do
+      chrt --fifo --all-tasks --pid "$REALTIME" "$task" || return 1
+    done
+  done
+}
+if [ -n "$REALTIME" ] && ! raise_realtime; then
+  echo "start_graph.sh: --realtime $REALTIME: the control nodes could not be raised to SCHED_FIFO" >&2
   stop_all; exit 1
 fi
 ARMING="the driver arms itself (autostart)"

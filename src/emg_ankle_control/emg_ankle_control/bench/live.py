@@ -20,8 +20,9 @@ Bare run: the four processes of :mod:`emg_ankle_control.bench.relay` (same messa
 sizes, executor and QoS), measured by the same probe on ``/bench/...``.
 
 Real-time runs (``realtime``): the graph with ``start_graph.sh --realtime PRIORITY`` (its four
-control nodes under SCHED_FIFO, the simulated hardware not) and the bare chain's four processes
-under ``chrt --fifo PRIORITY``: the same scheduling for both chains (docs/realtime.md).
+control nodes raised to SCHED_FIFO once the graph is up, the simulated hardware not) and the
+bare chain's four processes raised the same way once their stream runs (:func:`raise_to_fifo`):
+the same scheduling for both chains (docs/realtime.md).
 
 Every run is bounded: the processes get a lifetime, and are stopped (SIGINT, then SIGTERM /
 SIGKILL by process id) at the end of the window.
@@ -101,6 +102,16 @@ def realtime_refusal(priority: int = REALTIME_PRIORITY) -> str:
         return ''
     return (f'SCHED_FIFO priority {priority} is not permitted for this user (rtprio limit '
             f'{resource.getrlimit(resource.RLIMIT_RTPRIO)[0]}, no CAP_SYS_NICE: docs/realtime.md)')
+
+
+def raise_to_fifo(processes, priority: int) -> None:
+    """Every thread of each of ``processes`` to SCHED_FIFO ``priority`` (what ``chrt --fifo
+    --all-tasks --pid`` does; ``start_graph.sh --realtime`` raises the graph's control nodes so
+    once they are up: an interpreter started under SCHED_FIFO keeps the normal processes off the
+    CPU while it starts, docs/realtime.md)."""
+    for process in processes:
+        for task in Path(f'/proc/{process.pid}/task').iterdir():
+            os.sched_setscheduler(int(task.name), os.SCHED_FIFO, os.sched_param(priority))
 
 
 def bench_domain(default: int = DEFAULT_DOMAIN) -> int:
@@ -343,12 +354,14 @@ def _gaps(rows: list, window: tuple[int, int]) -> int:
 
 
 def _measure(probe: Probe, label: str, seconds: float, processes: dict[str, psutil.Process],
-             alive, samples_per_packet: int) -> RunResult:
-    """Wait for the latency stream, warm up, and measure ``seconds`` of it."""
+             alive, samples_per_packet: int, when_running=None) -> RunResult:
+    """Wait for the latency stream, call ``when_running()``, warm up, and measure ``seconds``."""
     problems = []
     recording = probe.recording
     if not probe.spin(START_TIMEOUT_S, until=lambda: len(recording.latency) > 100, alive=alive):
         problems.append(f'no {probe.topics.latency} messages within {START_TIMEOUT_S:g} s')
+    if when_running is not None:
+        when_running()
     probe.spin(WARMUP_S, alive=alive)
     scheduling = {name: scheduling_of(process.pid) for name, process in processes.items()}
     cpu = _Cpu(processes)
@@ -489,7 +502,6 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
     SCHED_FIFO priority (None: normal scheduling)."""
     domain_id = domain_id or bench_domain()
     label = _label('bare chain', rate, samples_per_packet, realtime)
-    scheduling = ['chrt', '--fifo', str(realtime)] if realtime else []
     lifetime = START_TIMEOUT_S + WARMUP_S + seconds + 20.0
     probe = Probe(domain_id, BARE_TOPICS)
     started: list[subprocess.Popen] = []
@@ -500,7 +512,7 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
         # downstream first, so the chain is connected when the source starts
         for stage in reversed(RELAY_STAGES):
             started.append(subprocess.Popen(
-                scheduling + [sys.executable, '-m', relay.__name__, stage, '--prefix', RELAY_PREFIX,
+                [sys.executable, '-m', relay.__name__, stage, '--prefix', RELAY_PREFIX,
                  '--rate', str(rate), '--samples-per-packet', str(samples_per_packet),
                  '--lifetime', str(lifetime)],
                 env=environment(domain_id), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -509,9 +521,12 @@ def run_bare_chain(seconds: float, rate: float = 1000.0, samples_per_packet: int
                 probe.spin(1.0)
         processes = {f'relay_{stage}': psutil.Process(p.pid)
                      for stage, p in zip(reversed(RELAY_STAGES), started)}
+        # raised once running, as start_graph.sh --realtime raises the graph's control nodes
         return _measure(probe, label, seconds, processes,
                         alive=lambda: all(p.poll() is None for p in started),
-                        samples_per_packet=samples_per_packet)
+                        samples_per_packet=samples_per_packet,
+                        when_running=(lambda: raise_to_fifo(processes.values(), realtime))
+                        if realtime else None)
     finally:
         for p in started:
             if p.poll() is None:
