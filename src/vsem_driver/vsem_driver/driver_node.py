@@ -65,7 +65,7 @@ from .interface import (
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .reader_timing import CommandGaps, GcPauses, timing_text, timing_values
-from .runtime import run_node
+from .runtime import LogThrottle, run_node
 from .safety import Mode, SafetyLimits, SafetyLimitsError, SafetySupervisor, TorqueOutput
 from .session import DeviceSession, Report, fault_text, stall_text
 from .state_relay import StateRelay, publish_as_given
@@ -167,6 +167,7 @@ class VsemDriverNode(LifecycleNode):
         self._matched_publishers = 0   # the subscription's matched count when last judged
         self._next_publisher_check = 0.0
         self._stale_commands = 0   # signed commands dropped for their stamp
+        self._stale_log = LogThrottle()
         # commands held while a publisher is unidentified: in this episode, and since start
         self._held_unidentified = 0
         self._commands_held_unidentified = 0
@@ -396,7 +397,8 @@ class VsemDriverNode(LifecycleNode):
             refusal = self._authentication_refusal(msg)
         except StaleCommandError as error:   # not forwarded; the watchdog acts if it lasts
             self._stale_commands += 1
-            self.get_logger().warning(f'dropped: {error}', throttle_duration_sec=1.0)
+            if self._stale_log.due():
+                self.get_logger().warning(f'dropped: {error}')
             return
         with self._lock:
             # a publisher matched since the last tick is judged before its command is used

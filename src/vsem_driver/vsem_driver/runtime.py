@@ -13,10 +13,12 @@ already depends on ``vsem_driver`` (the driver must not depend on the model).
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 
 import rclpy
@@ -31,6 +33,23 @@ EXECUTOR_ENV = 'EMG_ANKLE_EXECUTOR'
 
 class NodeConfigurationError(Exception):
     """A node refused its parameters; the message names the parameter, value and allowed range."""
+
+
+class LogThrottle:
+    """``due()`` is True at most once per ``period`` s: the throttle of a log line on a per-message
+    path. rclpy's ``throttle_duration_sec`` finds the caller's frame (``inspect``, about 0.1 ms)
+    on every call, also when it then drops the line: too costly per message on a loaded loop."""
+
+    def __init__(self, period: float = 1.0) -> None:
+        self.period = float(period)
+        self._next = -math.inf
+
+    def due(self) -> bool:
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + self.period
+        return True
 
 
 def make_executor(context=None):

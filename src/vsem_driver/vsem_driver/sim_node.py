@@ -32,7 +32,7 @@ from .interface import (EVENT_QOS, SIM_NODE, STREAM_QOS, TOPIC_EXTERNAL_TORQUE,
 from .node_parameters import (BUS_PARAMETERS, dataclass_table, declare_parameters, group,
                               values)
 from .reader_timing import FrameLag, GcPauses, timing_text, trusted_lag
-from .runtime import NodeConfigurationError, run_node
+from .runtime import LogThrottle, NodeConfigurationError, run_node
 from .sim_model import (FaultInjection, HumanCoupling, IntactJoint, SimParameterError,
                         SimParameters, SimulatedDevice, SimulatedVsem)
 from .transport import TransportError, open_bus
@@ -87,6 +87,7 @@ class VsemSimNode(Node):
         self._device = SimulatedDevice(self._protocol, model, params['host_heartbeat_timeout'])
         self._bus_failed = False
         self._lag = FrameLag()   # of the host frames, as the device thread reads them
+        self._ignored_log = LogThrottle()   # "host frame ignored", at most once a second
         self._gc_pauses = GcPauses().install()
 
         self.create_subscription(Float64, TOPIC_EXTERNAL_TORQUE, self._on_external_torque,
@@ -185,8 +186,8 @@ class VsemSimNode(Node):
             try:
                 rejected = self._device.on_host_message(now, message, faults)
             except proto.ProtocolError as error:
-                self.get_logger().warning(f'host frame ignored: {error}',
-                                          throttle_duration_sec=1.0)
+                if self._ignored_log.due():
+                    self.get_logger().warning(f'host frame ignored: {error}')
                 continue
             if rejected:
                 self.get_logger().error(rejected)

@@ -39,7 +39,7 @@ from emg_ankle_control.topics import (DORSIFLEXOR_CHANNEL, EMG_ACQUISITION_NODE,
                                       TOPIC_INTACT_JOINT_STATES, TOPIC_RAW_EMG, ankle_joint_state,
                                       emg_message, ns_to_stamp)
 from emg_ankle_msgs.msg import EmgSamples
-from vsem_driver.runtime import NodeConfigurationError, run_node
+from vsem_driver.runtime import LogThrottle, NodeConfigurationError, run_node
 
 NODE_DEFAULTS = {
     'source': 'synthetic',
@@ -124,6 +124,7 @@ class EmgAcquisitionNode(Node):
             raise NodeConfigurationError(
                 f'sample_rate = {s["sample_rate"]} Hz is outside [100, {MAX_SAMPLE_RATE}] Hz')
         self.health = Health(self, EMG_ACQUISITION_NODE)
+        self._late_log = LogThrottle()
         self.publisher = self.create_publisher(EmgSamples, TOPIC_RAW_EMG, STREAM_QOS.profile())
         self.intact_publisher = self.create_publisher(JointState, TOPIC_INTACT_JOINT_STATES,
                                                       STREAM_QOS.profile())
@@ -170,9 +171,10 @@ class EmgAcquisitionNode(Node):
         burst. Counted, and logged at most once a second."""
         if late_ns > LATE_PACKET_NS:
             self.health.count('late_ticks')
-            self.get_logger().warning(
-                f'packets published {late_ns / 1e6:.0f} ms after their last sample (this '
-                'process was not scheduled in time)', throttle_duration_sec=1.0)
+            if self._late_log.due():
+                self.get_logger().warning(
+                    f'packets published {late_ns / 1e6:.0f} ms after their last sample (this '
+                    'process was not scheduled in time)')
 
     def _start_clock(self, n: int, now: int) -> None:
         """The recording's clock starts at this tick, or once the subscribers are there."""

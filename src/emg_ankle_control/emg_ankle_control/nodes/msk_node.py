@@ -42,7 +42,7 @@ from emg_ankle_control.topics import (MSK_NODE, PARAMETER_MAX_ANGLE_AGE, PARAMET
                                       sample_time_ns, stamp_to_ns)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
 from vsem_driver.interface import CommandKeyError, load_key, sign_command
-from vsem_driver.runtime import NodeConfigurationError, run_node
+from vsem_driver.runtime import LogThrottle, NodeConfigurationError, run_node
 
 NODE_DEFAULTS = {
     'angle_source': 'prosthesis',
@@ -79,6 +79,7 @@ class MskNode(Node):
                                          self._check_node_parameters)
         self.model = model_msk.MuscleModel(self.guard.params)
         self.health = Health(self, MSK_NODE)
+        self._stale_log = LogThrottle()
         # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
         self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
         self._pending: collections.deque = collections.deque()
@@ -186,8 +187,8 @@ class MskNode(Node):
         second, with ``detail``): the driver's watchdog stops the device if it lasts."""
         self.health.count('commands_withheld_stale_angle')
         self.health.set(DiagnosticStatus.WARN, text)
-        self.get_logger().warning(f'{text} ({detail})' if detail else text,
-                                  throttle_duration_sec=1.0)
+        if self._stale_log.due():
+            self.get_logger().warning(f'{text} ({detail})' if detail else text)
 
     def _publish(self, msg: MuscleActivation, angle: float, velocity: float) -> None:
         try:
