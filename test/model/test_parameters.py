@@ -103,6 +103,15 @@ def test_write_then_load_round_trips_exactly(tmp_path):
     assert P.load_yaml(path) == params
 
 
+
+@pytest.mark.parametrize('mvc', [(3e-05, 1.4e-4), (1e-09, 2.5e-07), (100.0, 1e+16 / 1e+14)])
+def test_exponents_round_trip(tmp_path, mvc):
+    """repr writes 3e-05, which YAML 1.1 reads as a string: the file carries 3.0e-05."""
+    params = P.with_mvc(P.MskParameters.default(), mvc)
+    path = tmp_path / 'p.yaml'
+    P.write_yaml(params, path)
+    assert P.load_yaml(path) == params
+
 def test_yaml_dotted_keys_partial_files_and_node_sections(tmp_path):
     path = tmp_path / 'p.yaml'
     path.write_text('/**:\n  ros__parameters:\n    dorsiflexor.delay: 0.02\n'

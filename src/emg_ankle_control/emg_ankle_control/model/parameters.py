@@ -407,7 +407,10 @@ def load_yaml(path: str | Path) -> MskParameters:
 
 def _yaml_scalar(spec: ParameterSpec, value: float | int | str) -> str:
     if isinstance(value, float):
-        return repr(value)
+        text = repr(value)
+        # YAML 1.1 (PyYAML) reads an exponent without a point, repr's '3e-05', as a string
+        mantissa, e, exponent = text.partition('e')
+        return f'{mantissa}.0e{exponent}' if e and '.' not in mantissa else text
     if isinstance(spec.default, str) and not spec.choices:   # a text: quoted, as YAML reads it
         return json.dumps(value)
     return str(value)
