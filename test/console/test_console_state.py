@@ -6,6 +6,7 @@ import pytest
 
 from emg_ankle_control.console import plot, state
 from emg_ankle_control.console.recording import Recording, RecordingError
+from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.model.emg_quality import QUALITY_TEXT
 from emg_ankle_control.nodes.msk_node import PARAMETERS as MSK_PARAMETERS
 from emg_ankle_control.nodes.msk_node import MskNode
@@ -116,6 +117,19 @@ def test_calibration_guide_steps_and_results():
     guide.discard()
     assert guide.phase is state.CalibrationPhase.DISCARDED
 
+
+
+def test_confirmed_mvc_values_are_written_into_the_parameter_file(tmp_path):
+    path = tmp_path / 'me.yaml'
+    model_parameters.write_yaml(model_parameters.MskParameters.default(), path)
+    assert state.write_mvc(str(path), (3e-5, 1.4e-4)) == f'calibration: written to {path}'
+    written = model_parameters.load_yaml(path)
+    assert (written.emg.mvc_dorsiflexor, written.emg.mvc_plantarflexor) == (3e-5, 1.4e-4)
+    assert state.write_mvc('', (3e-5, 1.4e-4)) == (
+        'calibration: not written: the activation node has no parameter_file')
+    missing = tmp_path / 'none' / 'me.yaml'
+    assert state.write_mvc(str(missing), (3e-5, 1.4e-4)).startswith('calibration: NOT written: ')
+    assert not missing.exists()
 
 def _node_reason(parameter: state.RuntimeParameter, value: float) -> str:
     """What the node itself says of ``value``."""

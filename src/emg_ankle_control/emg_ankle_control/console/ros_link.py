@@ -19,7 +19,6 @@ import os
 import queue
 import threading
 import time
-from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -30,7 +29,6 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from emg_ankle_control.console import state
-from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.model.parameters import MVC_PARAMETERS
 from emg_ankle_control.codec import ActivationPacketError, activation_arrays
 from emg_ankle_control.names import (ACTIVATION_NODE, BAG_RECORD_NODE, EMG_CHANNELS, GRAPH_NODES,
@@ -437,22 +435,8 @@ class RosLink:
             except ValueError as error:
                 self._note(f'calibration: {error}')
                 return
-        self._set_mvc(found, 'calibration: applied', then=lambda: self._write_mvc(found))
-
-    def _write_mvc(self, found: tuple[float, float]) -> None:
-        path = self._calibration_file
-        if not path:
-            self.note('calibration: not written: the activation node has no parameter_file')
-            return
-        try:
-            params = model_parameters.with_mvc(model_parameters.load_yaml(path), found)
-            model_parameters.write_yaml(
-                params, path, header_comment='MVC values written by the operator console '
-                '(calibrate_mvc: mean of the three highest clear envelope peaks per muscle)')
-        except (OSError, model_parameters.ParameterError) as error:
-            self.note(f'calibration: NOT written: {error}')
-            return
-        self.note(f'calibration: written to {Path(path)}')
+        self._set_mvc(found, 'calibration: applied',
+                      then=lambda: self.note(state.write_mvc(self._calibration_file, found)))
 
     def _do_discard_calibration(self) -> None:
         with self._lock:

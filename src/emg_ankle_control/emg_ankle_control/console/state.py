@@ -21,7 +21,9 @@ import collections
 import dataclasses
 import enum
 import math
+from pathlib import Path
 
+from emg_ankle_control.model import parameters as model_parameters
 from emg_ankle_control.model.emg_quality import QUALITY_TEXT
 from emg_ankle_control.codec import quality_problems
 from emg_ankle_control.names import (EMG_CHANNELS, GRAPH_NODES, MSK_NODE, PARAMETER_MAX_ANGLE_AGE,
@@ -291,6 +293,22 @@ class CalibrationGuide:
         if self.phase is not CalibrationPhase.REVIEW:
             raise ValueError(f'nothing to discard (the calibration is {self.phase.value})')
         self.phase = CalibrationPhase.DISCARDED
+
+
+def write_mvc(path: str, found: tuple[float, float]) -> str:
+    """Write the MVC values ``found`` (V, tibialis anterior and gastrocnemius) into the
+    parameter file ``path`` (the activation node's ``parameter_file``, empty: none) once the
+    operator has confirmed them; returns the action log's line of the outcome."""
+    if not path:
+        return 'calibration: not written: the activation node has no parameter_file'
+    try:
+        params = model_parameters.with_mvc(model_parameters.load_yaml(path), found)
+        model_parameters.write_yaml(
+            params, path, header_comment='MVC values written by the operator console '
+            '(calibrate_mvc: mean of the three highest clear envelope peaks per muscle)')
+    except (OSError, model_parameters.ParameterError) as error:
+        return f'calibration: NOT written: {error}'
+    return f'calibration: written to {Path(path)}'
 
 
 # -- run-time parameters ----------------------------------------------------------------------
