@@ -39,6 +39,7 @@ CYCLE = 6.0                    # s: a TA burst, rest, a GAS burst, rest
 TA_BURST = (1.0, 2.5)          # s within the cycle
 GAS_BURST = (4.0, 5.5)
 RECORD_S = 60.0
+PACKET = 20                    # samples per channel per packet: 96 packets/s, one per 10.4 ms
 DISCOVERY_S = 10.0             # s: the recorder's subscriptions match within this of its start
 TA_HEADER = 'sEMG: upper tibialis anterior'
 GAS_HEADER = 'sEMG: gastrocnemius medialis'
@@ -122,19 +123,27 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         ['bash', str(START_GRAPH), '--sim', '--params', str(params), '--log-dir',
          str(tmp_path / 'graph'), '--set', 'emg_acquisition_node:source:=file',
          '--set', f'emg_acquisition_node:file_path:={lab_file}',
-         '--set', f'emg_acquisition_node:file_columns:={COLUMNS}'],
+         '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
+         '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'],
         env=ros_graph.env, stdout=open(log, 'w'), stderr=subprocess.STDOUT,
         start_new_session=True)
     recording = tmp_path / 'recording'
     commands, states = [], []
     probe = ros_graph.node()
-    probe.create_subscription(AnkleTorque, TOPIC_TORQUE_COMMAND, commands.append, PROBE_QOS)
-    probe.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE, states.append, PROBE_QOS)
+    subscriptions = [
+        probe.create_subscription(AnkleTorque, TOPIC_TORQUE_COMMAND, commands.append, PROBE_QOS),
+        probe.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE, states.append,
+                                  PROBE_QOS)]
     try:
         _wait_for(log, 'graph up', graph, 90)
         # the loop runs by itself (autostart) once the model has the device's first angle
         assert ros_graph.spin_until(lambda: commands and states and states[-1].enabled, 30.0), \
             log.read_text()[-3000:]
+        # from here on the recorder is the only observer, as in a lab's session: the probe's
+        # readers go (each is one more copy of every command and state for the graph's writers
+        # to send, and this process's CPU on two cores that the graph nearly fills)
+        for subscription in subscriptions:
+            probe.destroy_subscription(subscription)
         topics = [f'{topic}={TOPIC_TYPES[topic]}' for topic in (
             TOPIC_RAW_EMG, TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE,
             TOPIC_INTACT_JOINT_STATES)]
@@ -142,10 +151,7 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         recorder = subprocess.Popen([str(TOOLS / 'bag_record'), str(recording), '--duration',
                                      str(RECORD_S), '--topics', *topics], env=ros_graph.env,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        # the probe is spun all along, as in the suite's other loop tests (an unread reader
-        # is harmless only within its depth: rosgraph.PROBE_QOS)
-        assert ros_graph.spin_until(lambda: recorder.poll() is not None, RECORD_S + 60)
-        recorded = recorder.stdout.read()
+        recorded = recorder.communicate(timeout=RECORD_S + 60)[0]
         assert recorder.returncode == 0 and 'Traceback' not in recorded, recorded
         assert graph.poll() is None, log.read_text()[-3000:]
     finally:
@@ -163,10 +169,10 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
     sequences = np.array([m.deserialize().sequence for m in
                           bagio.iter_messages(recording, [TOPIC_TORQUE_COMMAND])])
     assert np.all(np.diff(sequences) == 1), sequences[1:][np.diff(sequences) != 1]
-    # 192 packets/s of 10 samples at 1920 Hz, for the 60 s but the first seconds: the recorder
+    # 96 packets/s of 20 samples at 1920 Hz, for the 60 s but the first seconds: the recorder
     # counts its duration from its start, and its subscriptions match the graph's publishers
     # once discovery is done (seconds on two busy cores)
-    assert len(sequences) >= (RECORD_S - DISCOVERY_S) * RATE / 10, counts
+    assert len(sequences) >= (RECORD_S - DISCOVERY_S) * RATE / PACKET, counts
     states = [m.deserialize() for m in bagio.iter_messages(recording, [TOPIC_PROSTHESIS_STATE])]
     assert all(s.enabled and not s.safe_state and not s.driver_fault_bits
                and not s.device_fault_bits for s in states), next(
@@ -178,7 +184,7 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
     gas = (phase > GAS_BURST[0] + SETTLE_S) & (phase < GAS_BURST[1])
     rest = ((phase > TA_BURST[1] + SETTLE_S) & (phase < GAS_BURST[0])) | (
         phase > GAS_BURST[1] + SETTLE_S) | (phase < TA_BURST[0])
-    assert ta.sum() > 1000 and gas.sum() > 1000 and rest.sum() > 1000
+    assert ta.sum() > 500 and gas.sum() > 500 and rest.sum() > 500
     baseline = np.median(torque[rest])
     # the bursts move the torque each its own way, every command of them (+ dorsiflexion)
     assert np.all(torque[ta] > baseline), np.min(torque[ta]) - baseline
