@@ -3,6 +3,7 @@ never print their ready line, or leave a process behind in their group."""
 from __future__ import annotations
 
 import signal
+import subprocess
 import sys
 import textwrap
 
@@ -145,6 +146,41 @@ def test_what_a_leader_leaves_in_its_group_is_killed_and_reported(tmp_path):
     assert reports == ['leader: 1 process(es) of its group left after it ended: SIGKILL']
     assert follower not in processes.group_members(leader.pid)
 
+
+
+READS_STDIN = 'import sys; print(sys.stdin.read() or "nothing"); sys.exit(3)'
+
+
+def test_run_gives_the_output_and_status_of_a_command_to_its_end():
+    done = processes.run([sys.executable, '-c', READS_STDIN], timeout=30, capture_output=True,
+                         text=True)
+    assert (done.returncode, done.stdout) == (3, 'nothing\n')   # stdin is /dev/null
+    fed = processes.run([sys.executable, '-c', READS_STDIN], timeout=30, input='given',
+                        capture_output=True, text=True)
+    assert fed.stdout == 'given\n'
+    with pytest.raises(subprocess.CalledProcessError) as refused:
+        processes.run([sys.executable, '-c', READS_STDIN], timeout=30, check=True,
+                      capture_output=True)
+    assert refused.value.returncode == 3
+
+
+def test_run_past_its_timeout_leaves_nothing_of_its_group(tmp_path):
+    pids = tmp_path / 'pids'
+    hung = f'''
+        import subprocess
+        follower = subprocess.Popen([sys.executable, '-u', '-c', {IMPORTS + HANGS!r}],
+                                    stdout=subprocess.PIPE)
+        follower.stdout.readline()   # its ready line: its handlers are set
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        open({str(pids)!r}, 'w').write(f'{{os.getpid()}} {{follower.pid}}')
+        time.sleep(60)
+    '''
+    with pytest.raises(subprocess.TimeoutExpired):
+        processes.run([sys.executable, '-u', '-c', IMPORTS + textwrap.dedent(hung)], timeout=5,
+                      capture_output=True, text=True)
+    leader = int(pids.read_text().split()[0])
+    assert processes.group_members(leader) == []   # both killed, none left in its session
 
 def test_the_command_line_stops_one_group_after_the_other(tmp_path, capsys):
     first = _python(tmp_path, 'first', IGNORES_SIGINT)

@@ -2,7 +2,8 @@
 by their ready line, and stopped with SIGINT, then SIGTERM, then SIGKILL, each with a bounded
 wait.
 
-The tools that start a process that runs until it is told to stop use :class:`Child`
+A command that runs to its end (a CLI tool in a test) runs through :func:`run`. The tools that
+start a process that runs until it is told to stop use :class:`Child`
 (``closed_loop``, the benchmarks, the console's recording), and so do the tests' ``RosGraph``;
 ``scripts/start_graph.sh`` stops its graph with :func:`stop` (``python -m
 emg_ankle_control.processes NAME=PID ... [--then NAME=PID ...]``). A node stops on SIGINT
@@ -39,6 +40,8 @@ GRAPH_STOP_WAITS_S = (3 * sum(STOP_WAITS_S), 5.0, 5.0)
 #: pipes of start_graph.sh end once their node's output closes)
 GROUP_GRACE_S = 1.0
 READY_POLL_S = 0.05
+#: s after each of STOP_SIGNALS to a process :func:`run` gave up on (it is past its timeout)
+RUN_STOP_WAITS_S = (2.0, 2.0, 5.0)
 
 
 class ProcessError(RuntimeError):
@@ -147,6 +150,30 @@ def stop_group_rest(name: str, pgid: int, report: Callable[[str], None] = _repor
     if left:
         report(f'{name}: {len(left)} process(es) of its group left after it ended: SIGKILL')
         _signal(pgid, signal.SIGKILL, True)
+
+
+def run(argv: Sequence[str], *, timeout: float, input: str | bytes | None = None,
+        check: bool = False, capture_output: bool = False,
+        **popen) -> subprocess.CompletedProcess:
+    """Run ``argv`` to its end, as :func:`subprocess.run` does, in a session of its own with
+    stdin from /dev/null (or ``input``). Past ``timeout`` s it and every process it started are
+    stopped (:func:`stop` on its process group, :data:`RUN_STOP_WAITS_S`) before
+    ``subprocess.TimeoutExpired`` is raised: a hung tool leaves nothing behind."""
+    if capture_output:
+        popen.update(stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    popen.setdefault('stdin', subprocess.DEVNULL if input is None else subprocess.PIPE)
+    argv = [str(arg) for arg in argv]
+    with subprocess.Popen(argv, start_new_session=True, **popen) as process:
+        try:
+            stdout, stderr = process.communicate(input, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            stop({Path(argv[0]).name: process.pid}, RUN_STOP_WAITS_S, group=True)
+            process.communicate()
+            raise
+        status = process.poll()
+    if check and status:
+        raise subprocess.CalledProcessError(status, argv, stdout, stderr)
+    return subprocess.CompletedProcess(argv, status, stdout, stderr)
 
 
 @dataclass
