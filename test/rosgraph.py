@@ -152,8 +152,8 @@ class RosGraph:
         """Run an installed executable to completion (a CLI tool or a node expected to exit)."""
         env = dict(self.env, **(extra_env or {}))
         # runs to completion: nothing to stop
-        return subprocess.run([str(executable(package, exe)), *args], env=env,
-                              capture_output=True, text=True, timeout=timeout)
+        return processes.run([str(executable(package, exe)), *args], env=env,
+                             capture_output=True, text=True, timeout=timeout)
 
     def log(self, name: str) -> str:
         return self.processes[name].text()

@@ -47,7 +47,6 @@ import ast
 import functools
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -56,6 +55,7 @@ import pytest
 import bench
 import emg_ankle_control
 import vsem_driver
+from emg_ankle_control import processes
 
 #: The project's Python packages (those of src/ and the checkout's benchmarks, ``bench/``):
 #: followed through their source, not judged by name.
@@ -275,9 +275,9 @@ print(json.dumps(errors))
 
 def import_without_ros(modules: list[str]) -> dict[str, str]:
     # runs to completion, from the checkout's root, where ``bench`` is
-    result = subprocess.run([sys.executable, '-c', CHILD, __file__, *modules],
-                            cwd=PROJECT['bench'].parent, capture_output=True, text=True,
-                            timeout=240, check=True)
+    result = processes.run([sys.executable, '-c', CHILD, __file__, *modules],
+                           cwd=PROJECT['bench'].parent, capture_output=True, text=True,
+                           timeout=240, check=True)
     return json.loads(result.stdout)
 
 

@@ -3,12 +3,12 @@ before they import ROS (``emg_ankle_control.cli.observers``): real child interpr
 installed entry points. The running recorder's priority: ``test/bags/test_record_replay.py``."""
 from __future__ import annotations
 
-import subprocess
 import sys
 from importlib.metadata import entry_points
 
 import pytest
 
+from emg_ankle_control import processes
 from emg_ankle_control.cli.observers import OBSERVER_NICENESS
 
 #: every test here starts children (tiers.py): integration
@@ -22,8 +22,8 @@ REPORT = ('import os, sys; from emg_ankle_control.cli.observers import lower_pri
 
 def _priority_after_lowering(*prefix: str) -> str:
     # a child interpreter: the test's own process keeps its priority
-    done = subprocess.run([*prefix, sys.executable, '-c', REPORT], capture_output=True,
-                          text=True, timeout=60)
+    done = processes.run([*prefix, sys.executable, '-c', REPORT], capture_output=True,
+                         text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     return done.stdout.strip()
 

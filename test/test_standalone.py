@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from emg_ankle_control import processes
 from emg_ankle_control import resources
 from rosgraph import INSTALL, ROOT
 
@@ -36,8 +36,8 @@ INSTALLED_DIRECTORIES = ('config', 'bags', 'data')
 
 def _git(*args: str, cwd: Path = ROOT) -> str:
     # runs to completion: nothing to stop
-    return subprocess.run(['git', *args], cwd=cwd, check=True, capture_output=True, text=True,
-                          timeout=60).stdout
+    return processes.run(['git', *args], cwd=cwd, check=True, capture_output=True, text=True,
+                         timeout=60).stdout
 
 
 def _tracked(*paths: str) -> list[str]:
@@ -53,8 +53,8 @@ def test_a_bare_clone_collects_and_reads_its_data(tmp_path, child_processes):
     pytest_command = [sys.executable, '-m', 'pytest', '-q']
 
     # runs to completion: nothing to stop
-    collected = subprocess.run([*pytest_command, '--collect-only', 'test'], cwd=clone, env=env,
-                               capture_output=True, text=True, timeout=90)
+    collected = processes.run([*pytest_command, '--collect-only', 'test'], cwd=clone, env=env,
+                              capture_output=True, text=True, timeout=90)
     summary = collected.stdout.strip().splitlines()[-1]
     assert collected.returncode == 0 and 'error' not in summary, \
         collected.stdout[-3000:] + collected.stderr[-2000:]
@@ -66,8 +66,8 @@ def test_a_bare_clone_collects_and_reads_its_data(tmp_path, child_processes):
 
     # the real walking trial, read from the clone's data/ (rosgraph.REAL_WALKING of the clone)
     # runs to completion: nothing to stop
-    run = subprocess.run([*pytest_command, 'test/model/test_trial_io.py'], cwd=clone, env=env,
-                         capture_output=True, text=True, timeout=90)
+    run = processes.run([*pytest_command, 'test/model/test_trial_io.py'], cwd=clone, env=env,
+                        capture_output=True, text=True, timeout=90)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert re.search(r'\b\d+ passed\b', run.stdout) and 'skipped' not in run.stdout
 

@@ -38,6 +38,7 @@ def _test_ids(out: str) -> set[str]:
 
 @pytest.mark.timeout(300)
 def test_the_fast_tier_and_the_integration_tests_are_the_suite(child_processes):
+    # the two collections at once, each read from its pipes: a test of the tiers, not a tool
     running = {name: subprocess.Popen([*command, '--collect-only', '-q'], cwd=ROOT,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for name, command in COLLECTIONS.items()}
@@ -61,7 +62,7 @@ class _FastTest:
 
 
 @pytest.mark.parametrize('start', [
-    lambda: subprocess.run([sys.executable, '-c', 'pass'], check=True),
+    lambda: subprocess.run([sys.executable, '-c', 'pass'], check=True),   # what is refused
     lambda: multiprocessing.get_context('spawn').Process(target=print).start(),
     lambda: rclpy.init(context=Context()),
 ], ids=['subprocess', 'multiprocessing', 'rclpy'])

@@ -10,11 +10,11 @@ import json
 import math
 import os
 import re
-import subprocess
 import sys
 
 import pytest
 
+from emg_ankle_control import processes
 from bench import figures as bench_figures
 from bench import fit, live, model
 from bench.figures import Figure, Results, source_revision
@@ -39,8 +39,9 @@ def test_figure_meets_its_target_and_the_json_has_the_schema(tmp_path, child_pro
     data = runs[0]
     assert {'commit', 'dirty', 'date', 'machine', 'settings', 'figures'} <= set(data)
     # runs to completion: nothing to stop
-    assert data['commit'] == subprocess.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'],
-                                            capture_output=True, text=True).stdout.strip()
+    head = processes.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'], capture_output=True,
+                         text=True, timeout=30).stdout.strip()
+    assert data['commit'] == head
     assert data['machine']['nproc'] >= 1 and data['machine']['cpu_model']
     assert [set(entry) for entry in data['figures']] == [FIGURE_KEYS] * 4
     assert [entry['met'] for entry in data['figures']] == [False, True, None, None]
@@ -152,9 +153,9 @@ def test_transport_stall_benchmark_measures_both_transports(monkeypatch, child_p
 def _run_benchmark(module: str, *args: str) -> str:
     """``python -m bench.MODULE ARGS`` on a ROS domain of its own; its output."""
     # runs to completion: nothing to stop
-    done = subprocess.run([sys.executable, '-m', f'bench.{module}', *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120,
-                          env=dict(os.environ, **{live.DOMAIN_ENV: str(next_domain_id())}))
+    done = processes.run([sys.executable, '-m', f'bench.{module}', *args], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, **{live.DOMAIN_ENV: str(next_domain_id())}))
     assert done.returncode == 0, done.stdout + done.stderr
     return done.stdout
 
@@ -218,7 +219,7 @@ def test_realtime_refusal_names_the_priority_and_the_limit(child_processes):
     code = ('from bench import live; import sys; '
             'sys.stdout.write(live.realtime_refusal(40))')
     # runs to completion: nothing to stop
-    result = subprocess.run(
+    result = processes.run(
         without_sys_nice() + ['bash', '-c', f'ulimit -r 0 && exec {sys.executable} -c "{code}"'],
         cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
@@ -230,9 +231,9 @@ def test_oversleep_detectors_run_beside_a_load(child_processes):
     """``bench.oversleep``: the normal and (where permitted) the SCHED_FIFO detector both report,
     and the load's status is said."""
     # runs to completion: nothing to stop
-    done = subprocess.run([sys.executable, '-m', 'bench.oversleep',
-                           '--seconds', '2', '--', sys.executable, '-c', 'pass'], cwd=ROOT,
-                          capture_output=True, text=True, timeout=60)
+    done = processes.run([sys.executable, '-m', 'bench.oversleep',
+                          '--seconds', '2', '--', sys.executable, '-c', 'pass'], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stdout + done.stderr
     assert re.search(r'^normal: \d+ sleeps, worst oversleep [\d.]+ ms', done.stdout, re.M), \
         done.stdout

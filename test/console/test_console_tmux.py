@@ -35,8 +35,10 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
 
+from emg_ankle_control import processes
 from bench.probe import FrameRecorder
 from emg_ankle_control import profiles
+from emg_ankle_control.processes import Child
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import parameters
 from rosgraph import CONFIG, ROOT, stop_launcher
@@ -99,14 +101,12 @@ class Session:
         self.log = self.tmp / f'start_graph_{self.starts}.log'
         env = dict(self.graph.env, EMG_ANKLE_CAN_PORT=str(port))
         # the test stops and restarts the graph itself (graph lost and back)
-        self.script = subprocess.Popen(
-            ['bash', str(START_GRAPH), '--sim', '--params', str(self.params),
-             '--log-dir', str(self.tmp / f'graph_{self.starts}'),
-             '--set', 'emg_acquisition_node:source:=file',
-             '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
-             '--set', 'msk_node:torque_scale:=0.1'],
-            env=env, stdout=open(self.log, 'w'), stderr=subprocess.STDOUT,
-            start_new_session=True)
+        self.script = Child.start('start_graph', [
+            'bash', str(START_GRAPH), '--sim', '--params', str(self.params),
+            '--log-dir', str(self.tmp / f'graph_{self.starts}'),
+            '--set', 'emg_acquisition_node:source:=file',
+            '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
+            '--set', 'msk_node:torque_scale:=0.1'], self.log, env).process
         assert self.spin_until(lambda: 'graph up' in self.log.read_text()), self.evidence()
         self.recorder = FrameRecorder(f'ws://127.0.0.1:{port}/')
 
@@ -126,8 +126,8 @@ class Session:
     # -- consoles ----------------------------------------------------------------------------
     def tmux(self, *args: str) -> str:
         # runs to completion: nothing to stop
-        return subprocess.run([TMUX, '-L', self.socket, *args], check=True, capture_output=True,
-                              text=True, timeout=30).stdout
+        return processes.run([TMUX, '-L', self.socket, *args], check=True, capture_output=True,
+                             text=True, timeout=30).stdout
 
     def open_console(self, name: str) -> None:
         self.tmux('new-session', '-d', '-s', name, '-x', str(COLUMNS), '-y', str(LINES),
@@ -174,8 +174,8 @@ class Session:
     def close(self) -> None:
         try:
             # runs to completion: nothing to stop
-            subprocess.run([TMUX, '-L', self.socket, 'kill-server'], capture_output=True,
-                           timeout=30)
+            processes.run([TMUX, '-L', self.socket, 'kill-server'], capture_output=True,
+                          timeout=30)
             if self.socket_path is not None:   # the server leaves its socket file behind
                 self.socket_path.unlink(missing_ok=True)
         finally:

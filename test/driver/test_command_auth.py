@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
 import sys
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from emg_ankle_control import processes
 from vsem_driver.ros import command_auth as auth
 from vsem_driver.ros.command_auth import (CommandAuthError, CommandKeyError, CommandPublisherCheck,
                                           CommandVerifier, sign_command)
@@ -32,11 +32,11 @@ def test_cli_creates_a_key_and_refuses_to_overwrite(tmp_path, child_processes):
     path = tmp_path / 'command.key'
     run = [sys.executable, '-m', 'vsem_driver.ros.command_auth', '--new-key', str(path)]
     # runs to completion: nothing to stop
-    done = subprocess.run(run, capture_output=True, text=True, timeout=30)
+    done = processes.run(run, capture_output=True, text=True, timeout=30)
     assert done.returncode == 0, done.stderr
     assert auth.load_key(path)
     # runs to completion: nothing to stop
-    again = subprocess.run(run, capture_output=True, text=True, timeout=30)
+    again = processes.run(run, capture_output=True, text=True, timeout=30)
     assert again.returncode == 2
     assert again.stderr.startswith('error: command_key_file') and 'Traceback' not in again.stderr
 

@@ -6,10 +6,11 @@ warning, with and without ``prepare_logging()`` before it (what ``run_node`` doe
 spins)."""
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import pytest
+
+from emg_ankle_control import processes
 
 #: every test here starts a child (tiers.py): integration
 pytestmark = pytest.mark.usefixtures('child_processes')
@@ -35,8 +36,8 @@ print(len(calls), len(sys.modules))
 
 
 def _lstat_calls_of_the_first_warning(mode: str) -> tuple[int, int]:
-    done = subprocess.run([sys.executable, '-c', FIRST_WARNING, mode], capture_output=True,
-                          text=True, timeout=60)
+    done = processes.run([sys.executable, '-c', FIRST_WARNING, mode], capture_output=True,
+                         text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     calls, modules = map(int, done.stdout.split())
     return calls, modules

@@ -12,6 +12,7 @@ import time
 import can
 import pytest
 
+from emg_ankle_control import processes
 from rosgraph import executable
 from vsem_driver.device.transport import BusReader, TransportError, open_bus
 from vsem_driver.sim.loopback_server import main as server_main
@@ -128,9 +129,9 @@ def test_server_refuses_a_non_loopback_address(capsys):
 
 def test_server_stops_by_itself_after_its_lifetime(child_processes):
     # runs to completion: nothing to stop
-    process = subprocess.run([str(executable('vsem_driver', 'can_loopback_server')), '--port',
-                              '0', '--lifetime', '0.5'], capture_output=True, text=True,
-                             timeout=20)
+    process = processes.run([str(executable('vsem_driver', 'can_loopback_server')), '--port',
+                             '0', '--lifetime', '0.5'], capture_output=True, text=True,
+                            timeout=20)
     assert process.returncode == 0 and 'listening on ws://127.0.0.1:' in process.stdout
 
 

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
 import sys
 import textwrap
 import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from emg_ankle_control import processes
 from emg_ankle_msgs.msg import AnkleTorque
 from fault_loop import (DRIVER_STATUS, SCHEDULING, WATCHDOG, ClosedLoop,
                         controller_args, record_time)
@@ -77,7 +77,7 @@ def make_keystore(root, enclave: str) -> None:
     governance and the enclave's permissions signed with S/MIME, the enclave's certificate."""
     def openssl(*args):
         # runs to completion: nothing to stop
-        subprocess.run(['openssl', *args], check=True, capture_output=True, timeout=30)
+        processes.run(['openssl', *args], check=True, capture_output=True, timeout=30)
     public, private, enclaves = root / 'public', root / 'private', root / 'enclaves'
     directory = enclaves / enclave.strip('/')
     for path in (public, private, directory):
@@ -120,9 +120,9 @@ def test_dds_security_is_not_available_in_this_ros_build(ros_graph, tmp_path):
 
     def run(strategy, enclave):
         # runs to completion: nothing to stop
-        return subprocess.run([sys.executable, '-c', CREATE_NODE, '--ros-args', '--enclave',
-                               enclave], env=dict(env, ROS_SECURITY_STRATEGY=strategy),
-                              capture_output=True, text=True, timeout=60)
+        return processes.run([sys.executable, '-c', CREATE_NODE, '--ros-args', '--enclave',
+                              enclave], env=dict(env, ROS_SECURITY_STRATEGY=strategy),
+                             capture_output=True, text=True, timeout=60)
     enforced = run('Enforce', '/emg_ankle/msk_node')
     assert 'Found security directory' in enforced.stderr
     assert "This Fast DDS version doesn't have the security libraries" in enforced.stderr

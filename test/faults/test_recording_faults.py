@@ -23,6 +23,7 @@ import pytest
 from rosgraph import ROOT, executable
 from std_msgs.msg import String
 
+from emg_ankle_control.processes import Child
 from emg_ankle_control.recordings import bag_messages
 from emg_ankle_control.recordings import bagio
 
@@ -83,11 +84,11 @@ def test_full_disk_while_recording(ros_graph, tmp_path):
     bag = tmp_path / 'recording'
     log = tmp_path / 'bag_record.log'
     # preexec_fn sets the file size limit of the full disk under test
-    recorder = subprocess.Popen(
-        [str(executable('emg_ankle_control', 'bag_record')), str(bag), '--topics',
-         '/fill=std_msgs/msg/String', '--duration', '15'],
-        env=ros_graph.env, stdout=open(log, 'w'), stderr=subprocess.STDOUT,
-        preexec_fn=_limit_file_size, start_new_session=True)
+    child = Child.start('bag_record', [str(executable('emg_ankle_control', 'bag_record')),
+                                       str(bag), '--topics', '/fill=std_msgs/msg/String',
+                                       '--duration', '15'],
+                        log, ros_graph.env, preexec_fn=_limit_file_size)
+    recorder = child.process
     try:
         node = ros_graph.node('disk_filler')
         publisher = node.create_publisher(String, '/fill', 1000)
@@ -103,9 +104,7 @@ def test_full_disk_while_recording(ros_graph, tmp_path):
             ros_graph.spin_for(0.002)
         status = recorder.wait(timeout=10)
     finally:
-        if recorder.poll() is None:
-            recorder.kill()
-            recorder.wait(timeout=10)
+        child.stop()
     output = log.read_text()
     assert status == 2 and 'Traceback' not in output, output[-3000:]
     errors = [line for line in output.splitlines() if line.startswith('error:')]

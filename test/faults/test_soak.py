@@ -5,10 +5,10 @@ lost."""
 from __future__ import annotations
 
 import json
-import subprocess
 
 import pytest
 import yaml
+from emg_ankle_control import processes
 from emg_ankle_control import profiles
 from rosgraph import CONFIG, ROOT
 
@@ -21,10 +21,10 @@ COMMAND_RATE = ACQUISITION['sample_rate'] / ACQUISITION['samples_per_packet']   
 def test_soak_one_minute(child_processes, tmp_path):
     report_path = tmp_path / 'soak.json'
     # runs to completion: nothing to stop
-    done = subprocess.run(['bash', str(ROOT / 'scripts' / 'soak.sh'), '--minutes', '1',
-                           '--seed', '3', '--report', str(report_path), '--log-dir',
-                           str(tmp_path / 'logs')],
-                          capture_output=True, text=True, timeout=420)
+    done = processes.run(['bash', str(ROOT / 'scripts' / 'soak.sh'), '--minutes', '1',
+                          '--seed', '3', '--report', str(report_path), '--log-dir',
+                          str(tmp_path / 'logs')],
+                         capture_output=True, text=True, timeout=420)
     print(done.stdout)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     report = json.loads(report_path.read_text())

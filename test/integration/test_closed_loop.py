@@ -13,12 +13,13 @@ import math
 import re
 import shutil
 import socket
-import subprocess
 import time
 
 import pytest
 import yaml
 
+from emg_ankle_control import processes
+from emg_ankle_control.processes import Child
 from rosgraph import ROOT, executable, stop_launcher
 from vsem_driver.device import protocol as proto
 from vsem_driver.device.transport import BusReader, open_bus
@@ -72,13 +73,11 @@ def run(module_graph, tmp_path_factory):
     env = dict(module_graph.env, EMG_ANKLE_CAN_PORT=str(port))
     monitor = TorqueFrames()
     console = output / 'closed_loop.txt'
-    with open(console, 'w') as stream:
-        # a test of closed_loop itself: it runs its trial to the end
-        process = subprocess.Popen(
-            [str(executable('emg_ankle_control', 'closed_loop')), str(BAG), '--duration', '10',
-             '--output', str(output),
-             '--set', f'vsem_driver_node:safety.max_torque:={MAX_TORQUE}'],
-            env=env, stdout=stream, stderr=subprocess.STDOUT, start_new_session=True)
+    # a test of closed_loop itself: it runs its trial to the end
+    process = Child.start('closed_loop', [
+        str(executable('emg_ankle_control', 'closed_loop')), str(BAG), '--duration', '10',
+        '--output', str(output), '--set', f'vsem_driver_node:safety.max_torque:={MAX_TORQUE}'],
+        console, env).process
     try:
         can_log = output / BAG.name / 'logs' / 'can_bus.log'
         deadline = time.monotonic() + RUN_TIMEOUT_S
@@ -150,16 +149,16 @@ def test_analyse_only_reads_a_plain_ros2_bag_record_bag(run, tmp_path):
     metadata.write_text(yaml.safe_dump(document))
     tool = str(executable('emg_ankle_control', 'closed_loop'))
     # runs to completion: nothing to stop
-    refused = subprocess.run([tool, '--analyse-only', str(plain), '--output', str(tmp_path)],
-                             capture_output=True, text=True, timeout=60)
+    refused = processes.run([tool, '--analyse-only', str(plain), '--output', str(tmp_path)],
+                            capture_output=True, text=True, timeout=60)
     assert refused.returncode == 2
     assert refused.stderr.strip() == f'error: {plain}: the recording has no emg_ankle.task: ' \
                                      'give --task'
     # runs to completion: nothing to stop
-    done = subprocess.run([tool, '--analyse-only', str(plain), '--task', 'standing_on_toes',
-                           '--output', str(tmp_path),
-                           '--set', f'vsem_driver_node:safety.max_torque:={MAX_TORQUE}'],
-                          capture_output=True, text=True, timeout=60)
+    done = processes.run([tool, '--analyse-only', str(plain), '--task', 'standing_on_toes',
+                          '--output', str(tmp_path),
+                          '--set', f'vsem_driver_node:safety.max_torque:={MAX_TORQUE}'],
+                         capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     again = json.loads((tmp_path / 'table3.json').read_text())['trials'][0]
     first = json.loads((output / 'table3.json').read_text())['trials'][0]
@@ -169,9 +168,9 @@ def test_analyse_only_reads_a_plain_ros2_bag_record_bag(run, tmp_path):
 
 def test_missing_bag_is_one_clear_line(child_processes, tmp_path):
     # runs to completion: nothing to stop
-    result = subprocess.run([str(executable('emg_ankle_control', 'closed_loop')),
-                             str(tmp_path / 'no_such_bag'), '--output', str(tmp_path)],
-                            capture_output=True, text=True, timeout=60)
+    result = processes.run([str(executable('emg_ankle_control', 'closed_loop')),
+                            str(tmp_path / 'no_such_bag'), '--output', str(tmp_path)],
+                           capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert result.stderr == f'error: {tmp_path / "no_such_bag"}: not a bag directory or .mcap ' \
                             'file\n'

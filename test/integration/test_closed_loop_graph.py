@@ -14,18 +14,19 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import time
 
 import psutil
 import pytest
 
+from emg_ankle_control import processes
 from bench.figures import scheduling_of
 from bench.live import HARDWARE, graph_processes, realtime_refusal
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_control import profiles
 from emg_ankle_control.names import GRAPH_NODES
 from vsem_driver.ros.interface import DRIVER_NODE
+from emg_ankle_control.processes import Child
 from rosgraph import (CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG, stop_launcher,
                       without_sys_nice)
 from vsem_driver.device.reader_timing import parse_timing_text
@@ -109,12 +110,10 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
     probe = ros_graph.node()
     probe.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append, PROBE_QOS)
     probe.create_subscription(ProsthesisState, '/prosthesis/state', states.append, PROBE_QOS)
-    log = open(tmp_path / 'start_graph.log', 'w')
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
-         str(tmp_path / 'graph')],
-        env=ros_graph.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
+                                         '--log-dir', str(tmp_path / 'graph')],
+                         tmp_path / 'start_graph.log', ros_graph.env).process
     try:
         up = ros_graph.spin_until(
             lambda: 'graph up' in (tmp_path / 'start_graph.log').read_text(), 60.0)
@@ -154,11 +153,9 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
 def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
     log_path = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
-         str(tmp_path / 'graph')],
-        env=ros_graph.env, stdout=open(log_path, 'w'), stderr=subprocess.STDOUT,
-        start_new_session=True)
+    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
+                                         '--log-dir', str(tmp_path / 'graph')],
+                         log_path, ros_graph.env).process
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]
@@ -184,11 +181,10 @@ def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph,
                                          PROBE_QOS)
     log_path = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = subprocess.Popen(
-        ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim', '--log-dir',
-         str(tmp_path / 'graph'), '--realtime', str(REALTIME_TEST_PRIORITY)],
-        env=ros_graph.env, stdout=open(log_path, 'w'), stderr=subprocess.STDOUT,
-        start_new_session=True)
+    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
+                                         '--log-dir', str(tmp_path / 'graph'), '--realtime',
+                                         str(REALTIME_TEST_PRIORITY)],
+                         log_path, ros_graph.env).process
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]
@@ -226,8 +222,8 @@ def test_start_graph_refuses_a_realtime_priority_it_cannot_use(ros_graph, tmp_pa
     command = (f'ulimit -r 0 && exec bash {ROOT / "scripts" / "start_graph.sh"} --sim '
                f'--log-dir {tmp_path / "graph"} --realtime {priority}')
     # runs to completion: nothing to stop
-    result = subprocess.run((without_sys_nice() if prefix else []) + ['bash', '-c', command],
-                            env=ros_graph.env, capture_output=True, text=True, timeout=60)
+    result = processes.run((without_sys_nice() if prefix else []) + ['bash', '-c', command],
+                           env=ros_graph.env, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert result.stderr.strip() == f'start_graph.sh: {says}'
     assert _graph_processes(ros_graph.domain_id) == []

@@ -18,7 +18,9 @@ from pathlib import Path
 import psutil
 import pytest
 
+from emg_ankle_control import processes
 from emg_ankle_control import dds
+from emg_ankle_control.processes import Child
 from rosgraph import ROOT, stop_launcher
 
 START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
@@ -54,9 +56,8 @@ def _wait_for_graph(log: Path, process: subprocess.Popen, timeout: float) -> Non
 def test_graph_on_loopback_without_shared_memory(ros_graph, tmp_path, stop_signal):
     log = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    graph = subprocess.Popen(['bash', str(START_GRAPH), '--sim', '--log-dir', str(tmp_path)],
-                             env=ros_graph.env, stdout=open(log, 'w'), stderr=subprocess.STDOUT,
-                             start_new_session=True)
+    graph = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--log-dir',
+                                         str(tmp_path)], log, ros_graph.env).process
     try:
         _wait_for_graph(log, graph, 90)
         probe = ros_graph.node('dds_probe')
@@ -90,19 +91,19 @@ def test_launchers_refuse_to_start_without_the_profile(child_processes, tmp_path
     for command in (['bash', '-c', f'source {ROOT}/scripts/env.sh; echo "status $?"'],
                     ['bash', str(START_GRAPH), '--sim', '--log-dir', str(tmp_path)]):
         # runs to completion: nothing to stop
-        result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=60)
+        result = processes.run(command, env=env, capture_output=True, text=True, timeout=60)
         assert str(missing) in result.stderr and 'refusing' in result.stderr, result
         assert 'graph up' not in result.stdout
     # runs to completion: nothing to stop
-    assert 'status 1' in subprocess.run(
+    assert 'status 1' in processes.run(
         ['bash', '-c', f'source {ROOT}/scripts/env.sh; echo "status $?"'], env=env,
         capture_output=True, text=True, timeout=60).stdout
     closed_loop = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control' / \
         'closed_loop'
     # runs to completion: nothing to stop
-    result = subprocess.run([str(closed_loop), str(ROOT / 'bags' / 'seated'), '--output',
-                             str(tmp_path / 'out')], env=env, capture_output=True, text=True,
-                            timeout=60)
+    result = processes.run([str(closed_loop), str(ROOT / 'bags' / 'seated'), '--output',
+                            str(tmp_path / 'out')], env=env, capture_output=True, text=True,
+                           timeout=60)
     assert result.returncode == 2, result
     assert result.stderr.startswith('error: Fast DDS profile') and 'Traceback' not in result.stderr
     assert not (tmp_path / 'out').exists()

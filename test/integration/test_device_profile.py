@@ -18,11 +18,13 @@ import pytest
 import yaml
 from rcl_interfaces.srv import GetParameters
 
+from emg_ankle_control import processes
 from emg_ankle_control import profiles
 from emg_ankle_control.cli import calibrate
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from rosgraph import PROBE_QOS, ROOT
+from emg_ankle_control.processes import Child
+from rosgraph import PROBE_QOS, ROOT, stop_launcher
 
 START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 CONFIG = ROOT / 'config'
@@ -51,9 +53,9 @@ def graph_processes(domain_id: int) -> list[psutil.Process]:
 def start_graph(ros_graph, tmp_path, *args) -> subprocess.CompletedProcess:
     started = time.monotonic()
     # runs to completion: nothing to stop
-    result = subprocess.run(['bash', str(START_GRAPH), '--log-dir', str(tmp_path / 'graph'),
-                             *args], env=ros_graph.env, capture_output=True, text=True,
-                            timeout=60)
+    result = processes.run(['bash', str(START_GRAPH), '--log-dir', str(tmp_path / 'graph'),
+                            *args], env=ros_graph.env, capture_output=True, text=True,
+                           timeout=60)
     print(f'\nstart_graph.sh {" ".join(args)}: exit {result.returncode} after '
           f'{time.monotonic() - started:.1f} s')
     return result
@@ -161,10 +163,9 @@ def test_the_dry_run_prints_what_the_nodes_then_run_with(ros_graph, tmp_path):
                                          '--dry-run').stdout)
     assert_nothing_started(ros_graph, tmp_path)
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = subprocess.Popen(['bash', str(START_GRAPH), '--sim', '--set', setting, '--log-dir',
-                               str(tmp_path / 'graph')], env=ros_graph.env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
+    script = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--set', setting,
+                                          '--log-dir', str(tmp_path / 'graph')],
+                         tmp_path / 'start_graph.log', ros_graph.env).process
     probe = ros_graph.node()
     try:
         for node in ('msk_node', 'vsem_driver_node', 'emg_acquisition_node'):
@@ -178,8 +179,7 @@ def test_the_dry_run_prints_what_the_nodes_then_run_with(ros_graph, tmp_path):
                         zip(expected, future.result().values)}
             assert reported == expected, node
     finally:
-        script.terminate()
-        script.wait(timeout=30)
+        stop_launcher(script)
 
 
 def _value(parameter_value):
@@ -197,10 +197,10 @@ def test_the_device_profile_on_the_simulator_stays_disarmed_until_the_operator_a
     probe.create_subscription(ProsthesisState, '/prosthesis/state', states.append, PROBE_QOS)
     log_path = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = subprocess.Popen(
-        ['bash', str(START_GRAPH), '--sim', '--profile', 'device', '--emg-source', 'synthetic',
-         '--log-dir', str(tmp_path / 'graph')], env=ros_graph.env, stdout=open(log_path, 'w'),
-        stderr=subprocess.STDOUT, start_new_session=True)
+    script = Child.start(
+        'start_graph', ['bash', str(START_GRAPH), '--sim', '--profile', 'device', '--emg-source',
+                        'synthetic', '--log-dir', str(tmp_path / 'graph')],
+        log_path, ros_graph.env).process
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]
@@ -226,6 +226,5 @@ def test_the_device_profile_on_the_simulator_stays_disarmed_until_the_operator_a
             log_path.read_text()[-3000:]
         assert any(abs(s.commanded_torque) > 0.5 for s in states[armed:])
     finally:
-        script.terminate()
-        script.wait(timeout=30)
+        stop_launcher(script)
     assert graph_processes(ros_graph.domain_id) == []

@@ -9,8 +9,8 @@ commands torque, the loop runs, Table III is computed.
 from __future__ import annotations
 
 import json
-import subprocess
 
+from emg_ankle_control import processes
 from emg_ankle_control import synthetic
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli import make_bags as make_bags_cli
@@ -30,9 +30,9 @@ def test_lab_trial_bag_replays_through_the_graph(child_processes, tmp_path):
     graph = RosGraph(domain_id=next_domain_id(), log_dir=tmp_path / 'logs')
     output = tmp_path / 'closed_loop'
     # runs to completion: nothing to stop
-    result = subprocess.run([str(executable('emg_ankle_control', 'closed_loop')), str(bag),
-                             '--output', str(output)], env=graph.env,
-                            capture_output=True, text=True, timeout=240)
+    result = processes.run([str(executable('emg_ankle_control', 'closed_loop')), str(bag),
+                            '--output', str(output)], env=graph.env,
+                           capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, (result.stdout + result.stderr)[-4000:]
     assert 'Traceback' not in result.stderr
     trial, = json.loads((output / 'table3.json').read_text())['trials']

@@ -23,11 +23,13 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
+from emg_ankle_control import processes
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.names import TOPIC_ACTIVATION, TOPIC_RAW_EMG, TOPIC_TYPES
 from vsem_driver.ros.interface import (TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
                                        TOPIC_TORQUE_COMMAND, stamp_to_ns)
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
+from emg_ankle_control.processes import Child
 from rosgraph import PROBE_QOS, ROOT, stop_launcher
 
 pytestmark = pytest.mark.timeout(300)
@@ -74,8 +76,8 @@ def write_lab_recording(path: Path) -> None:
 
 def _run(tool: str, *args: str, env: dict, timeout: float = 120) -> subprocess.CompletedProcess:
     # runs to completion: nothing to stop
-    result = subprocess.run([str(TOOLS / tool), *args], env=env, capture_output=True, text=True,
-                            timeout=timeout)
+    result = processes.run([str(TOOLS / tool), *args], env=env, capture_output=True, text=True,
+                           timeout=timeout)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'Traceback' not in result.stderr, result.stderr
     return result
@@ -119,16 +121,15 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
 
     log = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
-    graph = subprocess.Popen(
-        ['bash', str(START_GRAPH), '--sim', '--params', str(params), '--log-dir',
-         str(tmp_path / 'graph'), '--set', 'emg_acquisition_node:source:=file',
-         '--set', f'emg_acquisition_node:file_path:={lab_file}',
-         '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
-         '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'],
-        env=ros_graph.env, stdout=open(log, 'w'), stderr=subprocess.STDOUT,
-        start_new_session=True)
+    graph = Child.start('start_graph', [
+        'bash', str(START_GRAPH), '--sim', '--params', str(params), '--log-dir',
+        str(tmp_path / 'graph'), '--set', 'emg_acquisition_node:source:=file',
+        '--set', f'emg_acquisition_node:file_path:={lab_file}',
+        '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
+        '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'], log, ros_graph.env).process
     recording = tmp_path / 'recording'
     commands, states = [], []
+    recorder = None
     probe = ros_graph.node()
     subscriptions = [
         probe.create_subscription(AnkleTorque, TOPIC_TORQUE_COMMAND, commands.append, PROBE_QOS),
@@ -147,14 +148,16 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         topics = [f'{topic}={TOPIC_TYPES[topic]}' for topic in (
             TOPIC_RAW_EMG, TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE,
             TOPIC_INTACT_JOINT_STATES)]
-        # ends after --duration; the test reads its counts from the pipe
-        recorder = subprocess.Popen([str(TOOLS / 'bag_record'), str(recording), '--duration',
-                                     str(RECORD_S), '--topics', *topics], env=ros_graph.env,
-                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        recorded = recorder.communicate(timeout=RECORD_S + 60)[0]
-        assert recorder.returncode == 0 and 'Traceback' not in recorded, recorded
+        # ends after --duration
+        recorder = Child.start('bag_record', [str(TOOLS / 'bag_record'), str(recording),
+                                              '--duration', str(RECORD_S), '--topics', *topics],
+                               tmp_path / 'bag_record.log', ros_graph.env)
+        recorder.process.wait(RECORD_S + 60)
+        assert recorder.returncode == 0 and 'Traceback' not in recorder.text(), recorder.text()
         assert graph.poll() is None, log.read_text()[-3000:]
     finally:
+        if recorder is not None:
+            recorder.stop()
         ended = stop_launcher(graph)
     output = log.read_text(errors='replace')
     assert ended == signal.SIGINT and graph.returncode == 0, (ended, output[-3000:])

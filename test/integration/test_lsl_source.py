@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import ipaddress
 import os
-import subprocess
 import sys
 
 import numpy as np
 import psutil
 import pytest
 
+from emg_ankle_control import processes
 from vsem_driver.ros.interface import stamp_to_ns
 from emg_ankle_msgs.msg import EmgSamples
 from rosgraph import CONFIG, PROBE_QOS
@@ -52,7 +52,7 @@ def _assert_loopback(pid: int, who: str) -> None:
 def test_lsl_configuration_is_the_projects(child_processes):
     assert os.environ.get('LSLAPICFG') == str(LSL_CONFIG), 'source scripts/env.sh'
     # runs to completion: nothing to stop
-    probe = subprocess.run(
+    probe = processes.run(
         [sys.executable, '-c', 'import pylsl; print(pylsl.resolve_streams(wait_time=0.5))'],
         capture_output=True, text=True, timeout=30, env=dict(os.environ))
     assert probe.returncode == 0, probe.stderr

@@ -1,11 +1,11 @@
 """The predict CLI on the real walking data and on a raw-EMG CSV made here."""
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from emg_ankle_control import processes
 from emg_ankle_control.cli import predict
 from rosgraph import INSTALL, REAL_WALKING
 
@@ -130,12 +130,12 @@ def test_installed_executable(tmp_path, child_processes):
     out = tmp_path / 'walk.csv'
     env = {key: value for key, value in os.environ.items() if key != 'EMG_ANKLE_ROOT'}
     # runs to completion: nothing to stop
-    done = subprocess.run([str(EXECUTABLE), WALK, '--output', str(out)], env=env, cwd=tmp_path,
-                          capture_output=True, text=True, timeout=50)
+    done = processes.run([str(EXECUTABLE), WALK, '--output', str(out)], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=50)
     assert done.returncode == 0, done.stderr
     assert len(read(out)) == 6097
     # runs to completion: nothing to stop
-    bad = subprocess.run([str(EXECUTABLE), str(tmp_path / 'none.csv'), '-o', str(out)], env=env,
-                         capture_output=True, text=True, timeout=50)
+    bad = processes.run([str(EXECUTABLE), str(tmp_path / 'none.csv'), '-o', str(out)], env=env,
+                        capture_output=True, text=True, timeout=50)
     assert bad.returncode == 2 and bad.stderr.startswith('error: ')
     assert 'Traceback' not in bad.stderr
