@@ -95,19 +95,15 @@ def executable(package: str, name: str) -> Path:
     return path
 
 
-def stop_launcher(launcher: subprocess.Popen, first: signal.Signals = signal.SIGINT) -> int:
-    """Stop a launcher that a test of its own start and stop started in a session of its own
-    (``scripts/start_graph.sh``): ``first``, then the signals after it, each with the graph's
-    first wait (:data:`~emg_ankle_control.processes.GRAPH_STOP_WAITS_S`). Returns the signal it
-    ended on (0: it had ended already: no signal, its pid may be another process's now); the
-    launcher is reaped."""
-    if launcher.poll() is not None:
-        return 0
+def stop_launcher(launcher: Child, first: signal.Signals = signal.SIGINT) -> int:
+    """Stop a launcher that a test of its own start and stop started (``scripts/start_graph.sh``,
+    ``closed_loop``): :meth:`Child.stop <emg_ankle_control.processes.Child.stop>` on its group,
+    ``first``, then the signals after it, each with the graph's first wait
+    (:data:`~emg_ankle_control.processes.GRAPH_STOP_WAITS_S`). Returns the signal it ended on
+    (0: it had ended already)."""
     wait = GRAPH_STOP_WAITS_S[0]
-    ended = processes.stop({'launcher': launcher.pid}, (wait, wait, GRAPH_STOP_WAITS_S[-1]),
-                           group=True, first=first)
-    launcher.wait(GRAPH_STOP_WAITS_S[-1])
-    return ended['launcher']
+    launcher.stop((wait, wait, GRAPH_STOP_WAITS_S[-1]), group=True, first=first)
+    return launcher.ended_on
 
 
 def without_sys_nice() -> list[str]:

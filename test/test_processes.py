@@ -62,6 +62,7 @@ def test_a_child_that_ignores_sigint_ends_on_sigterm(tmp_path):
     child.wait_ready('ready', 30.0)
     reports = []
     assert child.stop(WAITS, report=reports.append) == -signal.SIGTERM
+    assert child.ended_on == signal.SIGTERM
     assert reports == ['deaf did not stop within 1 s of SIGINT: SIGTERM']
 
 
@@ -82,6 +83,7 @@ def test_a_child_that_died_is_sent_nothing(tmp_path):
     reports = []
     assert processes.stop({child.name: child.pid}, WAITS, report=reports.append) == {'dies': 0}
     assert child.stop(WAITS, report=reports.append) == 3
+    assert child.ended_on == 0
     assert reports == []
 
 
@@ -109,6 +111,7 @@ def test_the_ready_line_may_be_a_condition_on_the_log(tmp_path):
     ''')
     child.wait_ready(lambda text: text.count('topic ') == 3, 30.0)
     assert child.stop(WAITS) == 0
+    assert child.ended_on == signal.SIGINT
 
 
 def test_a_group_stop_reaches_the_whole_group_and_nothing_is_left(tmp_path):

@@ -24,7 +24,6 @@ import re
 import shlex
 import shutil
 import socket
-import subprocess
 import time
 from pathlib import Path
 
@@ -74,7 +73,7 @@ class Session:
         self.socket = f'emg-ankle-console-test-{os.getpid()}'
         self.socket_path: Path | None = None
         # the test stops and restarts the graph itself (graph lost and back)
-        self.script: subprocess.Popen | None = None
+        self.script: Child | None = None
         self.recorder: FrameRecorder | None = None
         self.starts = 0
         self.probe = self.graph.node('console_test_probe')
@@ -106,7 +105,7 @@ class Session:
             '--log-dir', str(self.tmp / f'graph_{self.starts}'),
             '--set', 'emg_acquisition_node:source:=file',
             '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
-            '--set', 'msk_node:torque_scale:=0.1'], self.log, env).process
+            '--set', 'msk_node:torque_scale:=0.1'], self.log, env)
         assert self.spin_until(lambda: 'graph up' in self.log.read_text()), self.evidence()
         self.recorder = FrameRecorder(f'ws://127.0.0.1:{port}/')
 
@@ -410,7 +409,7 @@ def _loop_runs_on(session, since: float, disarms: int) -> None:
     torques = [f.torque for f in session.frames(proto.TorqueCommand, since)]
     assert len(torques) > 100 and any(torque != 0.0 for torque in torques), session.evidence()
     assert _disarms(session) == disarms
-    assert session.script.poll() is None, session.evidence()
+    assert session.script.running(), session.evidence()
 
 
 def test_a_hung_or_killed_console_leaves_the_loop_running(session):

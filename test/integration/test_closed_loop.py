@@ -77,16 +77,16 @@ def run(module_graph, tmp_path_factory):
     process = Child.start('closed_loop', [
         str(executable('emg_ankle_control', 'closed_loop')), str(BAG), '--duration', '10',
         '--output', str(output), '--set', f'vsem_driver_node:safety.max_torque:={MAX_TORQUE}'],
-        console, env).process
+        console, env)
     try:
         can_log = output / BAG.name / 'logs' / 'can_bus.log'
         deadline = time.monotonic() + RUN_TIMEOUT_S
-        while process.poll() is None and time.monotonic() < deadline:
+        while process.running() and time.monotonic() < deadline:
             if not monitor.connected and can_log.exists() and re.search(
                     rf'listening on ws://127\.0\.0\.1:{port}/', can_log.read_text()):
                 monitor.connect(f'ws://127.0.0.1:{port}/')
             time.sleep(0.1)
-        if process.poll() is None:  # too slow: fail (the finally stops it, and it its children)
+        if process.running():  # too slow: fail (the finally stops it, and it its children)
             pytest.fail(f'closed_loop did not finish within {RUN_TIMEOUT_S:g} s')
         out = console.read_text()
         yield output, process.returncode, out, monitor

@@ -113,7 +113,7 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
     # a test of start_graph.sh's own start and stop: the test sends the signals
     script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
                                          '--log-dir', str(tmp_path / 'graph')],
-                         tmp_path / 'start_graph.log', ros_graph.env).process
+                         tmp_path / 'start_graph.log', ros_graph.env)
     try:
         up = ros_graph.spin_until(
             lambda: 'graph up' in (tmp_path / 'start_graph.log').read_text(), 60.0)
@@ -129,8 +129,8 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
         if stop == 'ctrl_c':
             os.killpg(script.pid, signal.SIGINT)
         else:
-            script.send_signal(signal.SIGTERM)
-        assert script.wait(timeout=30) == 0
+            script.process.send_signal(signal.SIGTERM)
+        assert script.process.wait(timeout=30) == 0
     finally:
         stop_launcher(script)
     deadline = time.monotonic() + 5
@@ -155,14 +155,14 @@ def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
     # a test of start_graph.sh's own start and stop: the test sends the signals
     script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
                                          '--log-dir', str(tmp_path / 'graph')],
-                         log_path, ros_graph.env).process
+                         log_path, ros_graph.env)
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]
         victim = next(p for p in _graph_processes(ros_graph.domain_id)
                       if 'activation_node' in ' '.join(p.cmdline()))
         victim.kill()
-        assert script.wait(timeout=30) == 1
+        assert script.process.wait(timeout=30) == 1
     finally:
         stop_launcher(script)
     assert 'activation_node stopped' in log_path.read_text()
@@ -184,7 +184,7 @@ def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph,
     script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
                                          '--log-dir', str(tmp_path / 'graph'), '--realtime',
                                          str(REALTIME_TEST_PRIORITY)],
-                         log_path, ros_graph.env).process
+                         log_path, ros_graph.env)
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import ipaddress
 import os
 import signal
-import subprocess
 import time
 from pathlib import Path
 
@@ -42,12 +41,12 @@ def _graph_processes(root: psutil.Process) -> list[psutil.Process]:
 
 
 # a test of start_graph.sh's own start and stop: the test sends the signals
-def _wait_for_graph(log: Path, process: subprocess.Popen, timeout: float) -> None:
+def _wait_for_graph(log: Path, process: Child, timeout: float) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if 'graph up' in log.read_text(errors='replace'):
             return
-        assert process.poll() is None, log.read_text(errors='replace')[-3000:]
+        assert process.running(), log.read_text(errors='replace')[-3000:]
         time.sleep(0.2)
     raise AssertionError(f'graph not up in {timeout} s:\n{log.read_text(errors="replace")[-3000:]}')
 
@@ -57,7 +56,7 @@ def test_graph_on_loopback_without_shared_memory(ros_graph, tmp_path, stop_signa
     log = tmp_path / 'start_graph.log'
     # a test of start_graph.sh's own start and stop: the test sends the signals
     graph = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--log-dir',
-                                         str(tmp_path)], log, ros_graph.env).process
+                                         str(tmp_path)], log, ros_graph.env)
     try:
         _wait_for_graph(log, graph, 90)
         probe = ros_graph.node('dds_probe')

@@ -165,7 +165,7 @@ def test_the_dry_run_prints_what_the_nodes_then_run_with(ros_graph, tmp_path):
     # a test of start_graph.sh's own start and stop: the test sends the signals
     script = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--set', setting,
                                           '--log-dir', str(tmp_path / 'graph')],
-                         tmp_path / 'start_graph.log', ros_graph.env).process
+                         tmp_path / 'start_graph.log', ros_graph.env)
     probe = ros_graph.node()
     try:
         for node in ('msk_node', 'vsem_driver_node', 'emg_acquisition_node'):
@@ -200,7 +200,7 @@ def test_the_device_profile_on_the_simulator_stays_disarmed_until_the_operator_a
     script = Child.start(
         'start_graph', ['bash', str(START_GRAPH), '--sim', '--profile', 'device', '--emg-source',
                         'synthetic', '--log-dir', str(tmp_path / 'graph')],
-        log_path, ros_graph.env).process
+        log_path, ros_graph.env)
     try:
         assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
             log_path.read_text()[-3000:]

@@ -84,13 +84,13 @@ def _run(tool: str, *args: str, env: dict, timeout: float = 120) -> subprocess.C
 
 
 # a test of start_graph.sh's own start and stop: the test sends the signals
-def _wait_for(path: Path, text: str, process: subprocess.Popen, timeout: float) -> None:
+def _wait_for(path: Path, text: str, process: Child, timeout: float) -> None:
     import time
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if text in path.read_text(errors='replace'):
             return
-        assert process.poll() is None, path.read_text(errors='replace')[-3000:]
+        assert process.running(), path.read_text(errors='replace')[-3000:]
         time.sleep(0.2)
     raise AssertionError(f'{text!r} not in {path} within {timeout} s:\n'
                          f'{path.read_text(errors="replace")[-3000:]}')
@@ -126,7 +126,7 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         str(tmp_path / 'graph'), '--set', 'emg_acquisition_node:source:=file',
         '--set', f'emg_acquisition_node:file_path:={lab_file}',
         '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
-        '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'], log, ros_graph.env).process
+        '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'], log, ros_graph.env)
     recording = tmp_path / 'recording'
     commands, states = [], []
     recorder = None
@@ -154,7 +154,7 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
                                tmp_path / 'bag_record.log', ros_graph.env)
         recorder.process.wait(RECORD_S + 60)
         assert recorder.returncode == 0 and 'Traceback' not in recorder.text(), recorder.text()
-        assert graph.poll() is None, log.read_text()[-3000:]
+        assert graph.running(), log.read_text()[-3000:]
     finally:
         if recorder is not None:
             recorder.stop()

@@ -183,6 +183,8 @@ class Child:
     name: str
     process: subprocess.Popen
     log: Path | None
+    #: the signal of STOP_SIGNALS that the last :meth:`stop` ended it on (0: it had ended before)
+    ended_on: int = 0
 
     @classmethod
     def start(cls, name: str, argv: Sequence[str], log: Path | None, env: Mapping | None = None,
@@ -243,9 +245,10 @@ class Child:
              first: signal.Signals = signal.SIGINT) -> int:
         """Stop the child (:func:`stop`; ``group``: every signal to its whole process group),
         then SIGKILL what is left of its group (:func:`stop_group_rest`). Returns its exit
-        status (negative: the signal that ended it)."""
-        if self.running():
-            stop({self.name: self.pid}, waits, group, report, first)
+        status (negative: the signal that ended it) and keeps in ``ended_on`` the signal it ended
+        on."""
+        self.ended_on = (stop({self.name: self.pid}, waits, group, report, first)[self.name]
+                         if self.running() else 0)
         status = self.process.wait(waits[-1])   # TimeoutExpired: it outlived SIGKILL (reported)
         stop_group_rest(self.name, self.pid, report)
         return status
