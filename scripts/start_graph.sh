@@ -172,9 +172,15 @@ start() {
   local name=$1 pkg=$2 exe=$3; shift 3
   local path=$ROOT/install/$pkg/lib/$pkg/$exe
   [ -x "$path" ] || { echo "start_graph.sh: $path is not installed (run scripts/setup.sh or colcon build)" >&2; stop_all; exit 1; }
+  # the simulated hardware (bus, simulator) runs in a session of its own: a terminal's Ctrl-C
+  # (SIGINT to the script's whole process group) reaches the nodes, not the device they use,
+  # which stop_all stops once they have ended (setsid: a background job is no group leader, so
+  # it execs in place and $! stays the hardware's pid)
+  local detach=()
+  case "$name" in can_bus|vsem_sim_node) detach=(setsid) ;; esac
   # the log pipe ignores Ctrl-C (it reaches the whole process group): it ends when the node
   # closes its output, so what the node says while it stops is kept
-  "$path" "$@" > >(trap '' INT; sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
+  "${detach[@]}" "$path" "$@" > >(trap '' INT; sed -u "s/^/[$name] /" | tee -a "$LOG_DIR/$name.log") 2>&1 &
   PIDS[$name]=$!
   ORDER+=("$name")
 }
@@ -231,7 +237,7 @@ mkdir -p "$LOG_DIR"
 cp "$OVERLAY" "$LOG_DIR/overrides.yaml"
 OVERLAY=$LOG_DIR/overrides.yaml
 cat "$CHECK_DIR/checks.txt" >> "$LOG_DIR/start_graph.log"
-trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM
+trap 'echo "start_graph.sh: stopping the graph"; stop_all; exit 0' INT TERM HUP
 
 NODES=()
 if [ $SIM -eq 1 ]; then

@@ -126,6 +126,11 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
             (tmp_path / 'start_graph.log').read_text()[-3000:]
         assert running(), (tmp_path / 'start_graph.log').read_text()[-3000:]
         assert len(_graph_processes(ros_graph.domain_id)) == 6
+        # a terminal's Ctrl-C reaches the nodes (the script's session), not the simulated device
+        in_session = {name: os.getsid(process.pid) == script.pid
+                      for name, process in graph_processes(script.pid).items()}
+        assert in_session == {**{node: True for node in GRAPH_NODES},
+                              **{part: False for part in HARDWARE}}, in_session
         if stop == 'ctrl_c':
             os.killpg(script.pid, signal.SIGINT)
         else:
