@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from emg_ankle_control import processes
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.names import TOPIC_ACTIVATION, TOPIC_RAW_EMG, TOPIC_TYPES
 from vsem_driver.ros.interface import (TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
@@ -33,7 +32,6 @@ from emg_ankle_control.processes import Child
 from rosgraph import PROBE_QOS, ROOT, stop_launcher
 
 pytestmark = pytest.mark.timeout(300)
-TOOLS = ROOT / 'install' / 'emg_ankle_control' / 'lib' / 'emg_ankle_control'
 START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 RATE = 1920.0                  # Hz, the amplifier's
 DURATION = 30.0                # s of recording (the file source loops it)
@@ -74,10 +72,8 @@ def write_lab_recording(path: Path) -> None:
                header=f'Time,{TA_HEADER} (mV),{GAS_HEADER} (mV)')
 
 
-def _run(tool: str, *args: str, env: dict, timeout: float = 120) -> subprocess.CompletedProcess:
-    # runs to completion: nothing to stop
-    result = processes.run([str(TOOLS / tool), *args], env=env, capture_output=True, text=True,
-                           timeout=timeout)
+def _run(ros_graph, tool: str, *args: str) -> subprocess.CompletedProcess:
+    result = ros_graph.run('emg_ankle_control', tool, *args)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'Traceback' not in result.stderr, result.stderr
     return result
@@ -115,8 +111,8 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
     lab_file = tmp_path / 'S01_walk_emg.csv'
     write_lab_recording(lab_file)
     params = tmp_path / 'S01_params.yaml'
-    calibration = _run('calibrate', '--mvc-from-trial', str(lab_file), '--columns', COLUMNS,
-                       '--output', str(params), env=ros_graph.env)
+    calibration = _run(ros_graph, 'calibrate', '--mvc-from-trial', str(lab_file), '--columns',
+                       COLUMNS, '--output', str(params))
     assert 'mV' in calibration.stdout, calibration.stdout   # reported in the file's unit
 
     log = tmp_path / 'start_graph.log'
@@ -129,7 +125,6 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'], log, ros_graph.env)
     recording = tmp_path / 'recording'
     commands, states = [], []
-    recorder = None
     probe = ros_graph.node()
     subscriptions = [
         probe.create_subscription(AnkleTorque, TOPIC_TORQUE_COMMAND, commands.append, PROBE_QOS),
@@ -148,16 +143,13 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         topics = [f'{topic}={TOPIC_TYPES[topic]}' for topic in (
             TOPIC_RAW_EMG, TOPIC_ACTIVATION, TOPIC_TORQUE_COMMAND, TOPIC_PROSTHESIS_STATE,
             TOPIC_INTACT_JOINT_STATES)]
-        # ends after --duration
-        recorder = Child.start('bag_record', [str(TOOLS / 'bag_record'), str(recording),
-                                              '--duration', str(RECORD_S), '--topics', *topics],
-                               tmp_path / 'bag_record.log', ros_graph.env)
+        # ends after --duration (the ros_graph fixture stops it if it does not)
+        recorder = ros_graph.start('emg_ankle_control', 'bag_record', str(recording),
+                                   '--duration', str(RECORD_S), '--topics', *topics)
         recorder.process.wait(RECORD_S + 60)
         assert recorder.returncode == 0 and 'Traceback' not in recorder.text(), recorder.text()
         assert graph.running(), log.read_text()[-3000:]
     finally:
-        if recorder is not None:
-            recorder.stop()
         ended = stop_launcher(graph)
     output = log.read_text(errors='replace')
     assert ended == signal.SIGINT and graph.returncode == 0, (ended, output[-3000:])
@@ -194,8 +186,8 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
     assert np.all(torque[gas] < baseline), np.max(torque[gas]) - baseline
     assert np.all(torque[ta | gas] != 0.0)
 
-    report = _run('closed_loop', '--analyse-only', str(recording), '--output',
-                  str(tmp_path / 'report'), env=ros_graph.env).stdout
+    report = _run(ros_graph, 'closed_loop', '--analyse-only', str(recording), '--output',
+                  str(tmp_path / 'report')).stdout
     assert 'no /intact/joint_states in the recording (EMG alone)' in report, report
     assert 'safe state 0.0 % of the time while commands came' in report, report
     summary = json.loads((tmp_path / 'report' / 'table3.json').read_text())['trials'][0]
