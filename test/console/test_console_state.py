@@ -66,6 +66,24 @@ def test_driver_status_from_its_key_values():
     assert state.driver_status(0, 'enabled', {}).command_publishers == ()
 
 
+# the chain a driver latched in a console test on a loaded machine (CI, 2026-12-24)
+FAULT_CHAIN = ('no torque command for 1004 ms (command_timeout = 200 ms): longer than '
+               'ride_through_max_stall = 1 s, latched; then no device state frame for 100 ms '
+               '(state_timeout = 100 ms); then no device heartbeat for 205 ms '
+               '(device_heartbeat_timeout = 200 ms); then ankle angle = 0.354 rad is outside the '
+               'range of motion [-0.52, 0.35] rad')
+
+
+def test_a_fault_chain_is_shown_by_its_cause():
+    assert state.fault_summary(FAULT_CHAIN) == (
+        'no torque command for 1004 ms (command_timeout = 200 ms): longer than '
+        'ride_through_max_stall = 1 s, latched (then 3 more)')
+    assert state.fault_summary('no torque command for 1004 ms') == 'no torque command for 1004 ms'
+    assert state.fault_summary('') == ''
+    driver = f'safe state: watchdog|range_of_motion|heartbeat|stale_state: {FAULT_CHAIN}'
+    assert state.fault_summary(driver).endswith('latched (then 3 more)')
+
+
 def test_emg_quality_from_the_activation_node_message():
     # the message as activation_node._report_quality builds it
     message = '; '.join(sorted([f'{QUALITY_TEXT["flat"]}: tibialis_anterior',

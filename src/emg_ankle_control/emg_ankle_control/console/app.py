@@ -297,9 +297,9 @@ def device_text(view: View) -> str:
         armed = ('[b green]ARMED[/]' if state_msg.enabled and not state_msg.safe_state
                  else '[b yellow]DISARMED (safe state)[/]')
         lines = [f'{armed}   motor enabled: {state_msg.enabled}',
-                 f'fault: {state_msg.fault_text or "none"}']
+                 f'fault: {state.fault_summary(state_msg.fault_text) or "none"}']
     if driver is not None:
-        lines += [f'driver: {driver.message}',
+        lines += [f'driver: {state.fault_summary(driver.message)}',
                   f'driver faults: {driver.driver_faults or "none"}',
                   f'device faults: {driver.device_faults or "none"}',
                   f'ride-through: stalls in window {driver.stalls_in_window}, stale dropped '

@@ -9,7 +9,7 @@ deterministic in ``now``, so the unit tests drive it with made-up times.
 - :class:`GraphWatch`: the graph is lost after ``LOST_AFTER_S`` without any message, and which of
   the graph's nodes are up;
 - :func:`driver_status`, :func:`emg_quality`: the driver's and the activation node's
-  ``/diagnostics`` as fields;
+  ``/diagnostics`` as fields; :func:`fault_summary`: a latched fault chain, short;
 - :class:`CalibrationGuide`: the steps of a guided MVC calibration (paper II.B: rest, then three
   maximal contractions of each muscle) and what happens to the values found;
 - :data:`RUNTIME_PARAMETERS`, :func:`check_parameter`: the short list of run-time parameters,
@@ -33,7 +33,7 @@ from vsem_driver.ros.interface import (COMMAND_PUBLISHERS_SEPARATOR, DRIVER_NODE
                                        KEY_DEVICE_FAULTS, KEY_DRIVER_FAULTS,
                                        KEY_MESSAGES_DROPPED_UNPUBLISHED, KEY_STALE_COMMANDS_DROPPED,
                                        KEY_STALE_COMMANDS_DROPPED_AFTER_STALL, KEY_STALLS_IN_WINDOW,
-                                       safety_parameter)
+                                       THEN_FAULT, safety_parameter)
 from vsem_driver.ros.parameter_fields import Range
 
 # No message on any topic of the loop for this long: the graph is shown as lost.
@@ -165,6 +165,18 @@ def driver_status(level: int, message: str, values: dict[str, str]) -> DriverSta
                                                     KEY_STALE_COMMANDS_DROPPED_AFTER_STALL),
         stale_commands_dropped=_integer(values, KEY_STALE_COMMANDS_DROPPED),
         messages_dropped_unpublished=_integer(values, KEY_MESSAGES_DROPPED_UNPUBLISHED))
+
+
+def fault_summary(text: str) -> str:
+    """The first reason of a latched fault chain (``'A; then B; then C'``: the cause of the
+    safe state) and how many latched after it, e.g. ``'A (then 2 more)'``.
+
+    The device panel stays a few lines high, whatever the chain: the panels below it (the MVC
+    calibration's results) stay on the screen. The whole chain is in ``/prosthesis/state`` and
+    the driver's log; the names of every latched fault are on the panel's ``driver faults``.
+    """
+    first, *later = text.split(THEN_FAULT)
+    return f'{first} (then {len(later)} more)' if later else first
 
 
 def emg_quality(message: str) -> dict[str, list[str]]:
