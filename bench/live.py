@@ -48,8 +48,8 @@ from emg_ankle_control import dds, profiles, resources
 from emg_ankle_control.processes import GRAPH_STOP_WAITS_S, Child, ProcessError, stop
 from emg_ankle_control.names import EMG_ACQUISITION_NODE, GRAPH_NODES, TOPIC_RAW_EMG
 from vsem_driver.ros.interface import (DRIVER_NODE, SAFETY_PARAMETER_GROUP, SIM_NODE, STREAM_QOS,
-                                       TOPIC_COMMAND_LATENCY, TOPIC_TORQUE_COMMAND, driver_name,
-                                       stamp_to_ns)
+                                       TOPIC_COMMAND_LATENCY, TOPIC_TORQUE_COMMAND, driver_name)
+from vsem_driver.ros.stamps import stamp_to_ns
 from vsem_driver.device.reader_timing import parse_timing_text
 
 from . import relay

@@ -13,7 +13,8 @@ import threading
 import time
 
 from vsem_driver.device import protocol as proto
-from vsem_driver.ros.interface import sign_command, stamp_to_ns
+from vsem_driver.ros.command_auth import sign_command
+from vsem_driver.ros.stamps import stamp_to_ns
 
 PROTOCOL = proto.Protocol()
 #: Commands a stream publishes at most at once to catch up after its spin loop was late.

@@ -36,7 +36,8 @@ from emg_ankle_control.codec import (activation_arrays, activation_message, emg_
                                      emg_samples, packets_due, sample_offset_ns)
 from emg_ankle_control.names import EMG_CHANNELS
 from emg_ankle_msgs.msg import AnkleTorque, CommandLatency, EmgSamples, MuscleActivation
-from vsem_driver.ros.interface import STREAM_QOS, ns_to_stamp, stamp_age_s
+from vsem_driver.ros.interface import STREAM_QOS
+from vsem_driver.ros.stamps import ns_to_stamp, stamp_age_s
 from vsem_driver.ros.runtime import run_node
 
 DEFAULT_PREFIX = '/bench'   # the topics of the chain: <prefix>/hop<k>, <prefix>/command_latency

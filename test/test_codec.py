@@ -11,7 +11,7 @@ from emg_ankle_control.codec import (ACTIVATION_MUSCLES, ACTIVATION_SERIES, Acti
                                      quality_message, quality_problems, sample_offset_ns,
                                      sample_time_ns)
 from emg_ankle_control.nodes.emg_sources import ArraySource
-from vsem_driver.ros.interface import ns_to_stamp
+from vsem_driver.ros.stamps import ns_to_stamp
 
 
 def _stamp(ns: int):

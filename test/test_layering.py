@@ -37,9 +37,10 @@ the ``file:line`` of its imports. Nothing under src/ imports ``bench``. The cycl
 run on a temporary package with a cycle closed inside a function.
 
 One import path per name (:data:`ONE_HOME`): nothing under src/, bench/ or test/ imports a name
-through the controller's names or codec module that the module only imports itself (the
-device's names come from ``vsem_driver.ros.interface``); also run on a temporary module that
-does, which it must refuse.
+through the controller's names or codec module, or the device interface, that the module only
+imports itself (the device's names come from ``vsem_driver.ros.interface``, the stamp
+conversions from ``vsem_driver.ros.stamps``); also run on a temporary module that does, which it
+must refuse.
 """
 from __future__ import annotations
 
@@ -472,10 +473,13 @@ def test_no_package_imports_the_benchmarks():
     assert not found, found
 
 
-#: The controller's modules of shared names (topics, nodes, types, QoS) and of the message codec:
-#: each name has one import path, so every name imported from them is one they define; the
-#: device's names they use are imported from ``vsem_driver.ros.interface``, never through them.
-ONE_HOME = ('emg_ankle_control.names', 'emg_ankle_control.codec')
+#: The modules of shared names: the controller's (topics, nodes, types, QoS), its message codec
+#: and the device interface. Each name has one import path, so every name imported from them is
+#: one they define: the device's names the controller's modules use are imported from
+#: ``vsem_driver.ros.interface``, never through them, and the stamp conversions and command
+#: signing from ``vsem_driver.ros.stamps`` and ``vsem_driver.ros.command_auth``, never through
+#: the interface.
+ONE_HOME = ('emg_ankle_control.names', 'emg_ankle_control.codec', 'vsem_driver.ros.interface')
 #: The checkout's tests, beside the modules of :data:`PROJECT`.
 TESTS = Path(__file__).resolve().parent
 

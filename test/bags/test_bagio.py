@@ -18,7 +18,8 @@ from emg_ankle_control.cli import bag_play, bag_record, make_bags
 from emg_ankle_control.synthetic import generate_trial
 from emg_ankle_control.names import (DORSIFLEXOR_CHANNEL, EMG_TYPE, JOINT_STATE_TYPE,
                                      PLANTARFLEXOR_CHANNEL, TOPIC_RAW_EMG, WRENCH_TYPE)
-from vsem_driver.ros.interface import TOPIC_INTACT_JOINT_STATES, stamp_to_ns
+from vsem_driver.ros.interface import TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.stamps import stamp_to_ns
 from emg_ankle_control.recordings.trial_io import read_opensim
 from rosgraph import REAL_WALKING
 

@@ -24,6 +24,7 @@ from vsem_harness import CONFIG, QOS
 
 from vsem_driver.device import protocol as proto
 from vsem_driver.ros import interface
+from vsem_driver.ros.stamps import stamp_to_ns
 from vsem_driver.device.safety.limits import SafetyLimits
 
 pytestmark = pytest.mark.timeout(60)
@@ -137,9 +138,9 @@ def test_joint_states_repeat_the_state_of_each_device_frame(vsem):
                                   joints.append, QOS)
     assert vsem.spin_until(lambda: len(joints) >= 200, 10.0), vsem.logs()
     vsem.spin(0.2)   # the states of the last joint states arrive
-    states = {interface.stamp_to_ns(s.header.stamp): s for _, s in vsem.states}
-    paired = [(states[interface.stamp_to_ns(j.header.stamp)], j) for j in joints
-              if interface.stamp_to_ns(j.header.stamp) in states]
+    states = {stamp_to_ns(s.header.stamp): s for _, s in vsem.states}
+    paired = [(states[stamp_to_ns(j.header.stamp)], j) for j in joints
+              if stamp_to_ns(j.header.stamp) in states]
     assert len(paired) >= len(joints) - 5, (len(paired), len(joints))
     for state, joint in paired:
         assert list(joint.name) == [interface.ANKLE_JOINT]

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
-from vsem_driver.ros.interface import NS_PER_S, ns_to_stamp
+from vsem_driver.ros.stamps import NS_PER_S, ns_to_stamp
 
 from emg_ankle_control.cli import closed_loop_report as report
 from emg_ankle_control.evaluation import closed_loop_recording as recording

@@ -22,7 +22,7 @@ from emg_ankle_control.model.parameters import FIT_PARAMETERS
 from emg_ankle_control.synthetic import subject
 from emg_ankle_control.synthetic.lab_files import write_lab_mvc, write_lab_trial
 from emg_ankle_control.recordings.trial_io import load_trial
-from vsem_driver.ros.interface import stamp_to_ns
+from vsem_driver.ros.stamps import stamp_to_ns
 
 RATE = 1000.0
 COLUMNS = ['--columns', 'emg_gas=MG_r']

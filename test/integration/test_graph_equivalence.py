@@ -12,7 +12,7 @@ import csv
 import numpy as np
 
 from emg_ankle_control.model import msk, parameters
-from vsem_driver.ros.interface import stamp_to_ns
+from vsem_driver.ros.stamps import stamp_to_ns
 from emg_ankle_control.recordings.trial_io import load_trial
 from emg_ankle_msgs.msg import AnkleTorque, EmgSamples, MskState, MuscleActivation
 from rosgraph import CONFIG, PROBE_QOS, REAL_WALKING

@@ -26,7 +26,8 @@ from scipy import signal as sps
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.names import TOPIC_ACTIVATION, TOPIC_RAW_EMG, TOPIC_TYPES
 from vsem_driver.ros.interface import (TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
-                                       TOPIC_TORQUE_COMMAND, stamp_to_ns)
+                                       TOPIC_TORQUE_COMMAND)
+from vsem_driver.ros.stamps import stamp_to_ns
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_control.processes import Child
 from rosgraph import PROBE_QOS, ROOT, stop_launcher

@@ -16,7 +16,7 @@ import psutil
 import pytest
 
 from emg_ankle_control import processes
-from vsem_driver.ros.interface import stamp_to_ns
+from vsem_driver.ros.stamps import stamp_to_ns
 from emg_ankle_msgs.msg import EmgSamples
 from rosgraph import CONFIG, PROBE_QOS
 

@@ -18,7 +18,8 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from emg_ankle_control.names import EMG_CHANNELS
-from vsem_driver.ros.interface import ANKLE_JOINT, NS_PER_S, ankle_sample, stamp_to_ns
+from vsem_driver.ros.interface import ANKLE_JOINT, ankle_sample
+from vsem_driver.ros.stamps import NS_PER_S, stamp_to_ns
 
 # -- the activation node's EMG-quality status ----------------------------------------------------
 QUALITY_SEPARATOR = '; '

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vsem_driver.ros.interface import NS_PER_S
+from vsem_driver.ros.stamps import NS_PER_S
 
 KINDS = ('flat', 'saturate', 'mains', 'nan', 'drop', 'reorder', 'clock_jump', 'clear')
 MAINS_AMPLITUDE = 5e-3  # V

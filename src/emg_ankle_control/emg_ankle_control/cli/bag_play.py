@@ -34,7 +34,8 @@ from emg_ankle_control.recordings import bag_messages
 from emg_ankle_control.recordings import bag_writer
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_runtime import message_class, stop_event
-from vsem_driver.ros.interface import EVENT_QOS, NS_PER_S, ns_age_s, ns_to_stamp
+from vsem_driver.ros.interface import EVENT_QOS
+from vsem_driver.ros.stamps import NS_PER_S, ns_age_s, ns_to_stamp
 
 CLOCK_PERIOD_NS = 10_000_000   # /clock at most every 10 ms of bag time
 PROGRESS_PERIOD_S = 1.0

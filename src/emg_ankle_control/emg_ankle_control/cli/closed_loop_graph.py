@@ -25,7 +25,8 @@ from emg_ankle_control.processes import GRAPH_STOP_WAITS_S, Child, ProcessError
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.cli.bag_play import load_messages
 from emg_ankle_control.names import MSK_NODE, TOPIC_RAW_EMG, TOPIC_TYPES
-from vsem_driver.ros.interface import NS_PER_S, SIM_NODE, TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.interface import SIM_NODE, TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.stamps import NS_PER_S
 from vsem_driver.ros.interface import SERVICE_SET_ENABLED, driver_name
 
 #: Tasks without ground contact: open loop on the intact angle, no human coupling (Fig. 3).

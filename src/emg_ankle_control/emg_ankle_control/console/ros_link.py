@@ -40,7 +40,8 @@ from emg_ankle_msgs.srv import CalibrateMvc, SetEnabled
 from vsem_driver.ros.interface import (DRIVER_NODE, DRIVER_STATUS_NAME, SERVICE_SET_ENABLED,
                                        TOPIC_COMMAND_LATENCY, TOPIC_DIAGNOSTICS,
                                        TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, driver_name,
-                                       full_name, safety_parameter, stamp_age_s)
+                                       full_name, safety_parameter)
+from vsem_driver.ros.stamps import stamp_age_s
 from vsem_driver.ros.runtime import make_executor
 
 SPIN_TIMEOUT_S = 0.02

@@ -27,9 +27,10 @@ from emg_ankle_control.recordings import bagio
 from emg_ankle_control.codec import (ActivationPacketError, AnkleSeriesError, activation_arrays,
                                      ankle_series, sample_time_ns)
 from emg_ankle_control.names import TOPIC_ACTIVATION, TOPIC_INTACT_GRF, TOPIC_TYPES
-from vsem_driver.ros.interface import (NS_PER_S, TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
-                                       TOPIC_TORQUE_COMMAND, stamp_to_ns)
-from vsem_driver.ros.interface import THEN_FAULT, describe_faults, ns_age_s
+from vsem_driver.ros.interface import (TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHESIS_STATE,
+                                       TOPIC_TORQUE_COMMAND)
+from vsem_driver.ros.interface import THEN_FAULT, describe_faults
+from vsem_driver.ros.stamps import NS_PER_S, ns_age_s, stamp_to_ns
 
 #: Largest share of the commands' span the device may spend in the safe state for the trial's
 #: rows to describe the running loop (above it they compare a stopped device: a fault, not the

@@ -45,7 +45,8 @@ from emg_ankle_control.names import (ACTIVATION_NODE, DORSIFLEXOR_CHANNEL, PLANT
                                      SERVICE_CALIBRATE_MVC, TOPIC_ACTIVATION, TOPIC_RAW_EMG)
 from emg_ankle_msgs.msg import EmgSamples, MuscleActivation
 from emg_ankle_msgs.srv import CalibrateMvc
-from vsem_driver.ros.interface import STREAM_QOS, stamp_to_ns
+from vsem_driver.ros.interface import STREAM_QOS
+from vsem_driver.ros.stamps import stamp_to_ns
 from vsem_driver.ros.node_parameters import dataclass_table, range_refusal
 from vsem_driver.ros.parameter_fields import bounded, setting
 from vsem_driver.ros.runtime import NodeConfigurationError, run_node

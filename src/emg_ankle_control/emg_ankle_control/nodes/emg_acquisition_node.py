@@ -50,7 +50,8 @@ from emg_ankle_control.names import (DORSIFLEXOR_CHANNEL, EMG_ACQUISITION_NODE,
                                      PLANTARFLEXOR_CHANNEL, TOPIC_INJECT_EMG_FAULT, TOPIC_RAW_EMG)
 from emg_ankle_msgs.msg import EmgSamples
 from vsem_driver.ros.interface import (EVENT_QOS, STREAM_QOS, TOPIC_INTACT_JOINT_STATES,
-                                       ankle_joint_state, ns_to_stamp)
+                                       ankle_joint_state)
+from vsem_driver.ros.stamps import ns_to_stamp
 from vsem_driver.ros.node_parameters import dataclass_table, range_refusal
 from vsem_driver.ros.parameter_fields import bounded, setting
 from vsem_driver.ros.runtime import LogThrottle, NodeConfigurationError, run_node

@@ -39,9 +39,10 @@ from emg_ankle_control.codec import ActivationPacketError, activation_arrays, sa
 from emg_ankle_control.names import (MSK_NODE, PARAMETER_MAX_ANGLE_AGE, PARAMETER_TORQUE_SCALE,
                                      TOPIC_ACTIVATION, TOPIC_MSK_STATE)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
-from vsem_driver.ros.interface import (CommandKeyError, STREAM_QOS, TOPIC_INTACT_JOINT_STATES,
-                                       TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_sample,
-                                       load_key, ns_to_stamp, sign_command, stamp_to_ns)
+from vsem_driver.ros.interface import (STREAM_QOS, TOPIC_INTACT_JOINT_STATES,
+                                       TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_sample)
+from vsem_driver.ros.command_auth import CommandKeyError, load_key, sign_command
+from vsem_driver.ros.stamps import ns_to_stamp, stamp_to_ns
 from vsem_driver.ros.node_parameters import dataclass_table, range_refusal
 from vsem_driver.ros.parameter_fields import bounded, setting
 from vsem_driver.ros.runtime import LogThrottle, NodeConfigurationError, run_node

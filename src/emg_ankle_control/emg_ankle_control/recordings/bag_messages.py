@@ -18,7 +18,8 @@ from rosbags.typesys.store import Typestore
 from emg_ankle_control.recordings.errors import BagError
 from emg_ankle_control.resources import MESSAGES_PACKAGE, ROOT_ENV, messages_dir
 from emg_ankle_control.names import EMG_TYPE, JOINT_STATE_TYPE, WRENCH_TYPE
-from vsem_driver.ros.interface import ankle_joint_state, ns_to_stamp, stamp_to_ns
+from vsem_driver.ros.interface import ankle_joint_state
+from vsem_driver.ros.stamps import ns_to_stamp, stamp_to_ns
 from emg_ankle_control.codec import emg_message as _emg_message
 
 HEADER_TYPE = 'std_msgs/msg/Header'

@@ -24,7 +24,8 @@ from emg_ankle_control.recordings.errors import BagError, error_text
 from emg_ankle_control.recordings.mcap_storage import DurableWriter
 from emg_ankle_control.names import (EMG_CHANNELS, EMG_TYPE, JOINT_STATE_TYPE, TOPIC_INTACT_GRF,
                                      TOPIC_QOS, TOPIC_RAW_EMG, WRENCH_TYPE)
-from vsem_driver.ros.interface import NS_PER_S, STREAM_QOS, TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.interface import STREAM_QOS, TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.stamps import NS_PER_S
 from emg_ankle_control.recordings.trial import Trial
 from vsem_driver.ros.interface import StreamQos
 

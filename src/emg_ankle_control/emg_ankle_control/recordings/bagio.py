@@ -22,9 +22,10 @@ from emg_ankle_control.recordings.errors import BagError, error_text
 from emg_ankle_control.codec import (AnkleSeriesError, EmgPacketError, MissingChannelError,
                                      ankle_series, channel_rows, emg_samples)
 from emg_ankle_control.names import TOPIC_INTACT_GRF, TOPIC_RAW_EMG, TOPIC_TYPES
-from vsem_driver.ros.interface import NS_PER_S, TOPIC_INTACT_JOINT_STATES, stamp_to_ns
+from vsem_driver.ros.interface import TOPIC_INTACT_JOINT_STATES
+from vsem_driver.ros.stamps import NS_PER_S, stamp_to_ns
 from emg_ankle_control.recordings.trial import Trial
-from vsem_driver.ros.interface import ns_age_s
+from vsem_driver.ros.stamps import ns_age_s
 
 # custom_data keys of metadata.yaml (all values are strings), all under METADATA_PREFIX
 METADATA_PREFIX = 'emg_ankle.'

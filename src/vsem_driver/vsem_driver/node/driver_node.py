@@ -50,10 +50,10 @@ from ..device.reader_timing import GcPauses, timing_text, timing_values
 from ..device.session import DeviceSession, Report
 from ..device.transport import BusReader, TransportError, open_bus
 from ..ros.interface import (DRIVER_NODE, KEY_MESSAGES_DROPPED_UNPUBLISHED, SERVICE_SET_ENABLED,
-                             STREAM_QOS, TOPIC_COMMAND_LATENCY, TOPIC_TORQUE_COMMAND, ns_age_s,
-                             stamp_to_ns)
+                             STREAM_QOS, TOPIC_COMMAND_LATENCY, TOPIC_TORQUE_COMMAND)
 from ..ros.node_parameters import declare_parameters, values
 from ..ros.runtime import LogThrottle, log_lines, run_node
+from ..ros.stamps import ns_age_s, stamp_to_ns
 from ..ros.state_relay import StateRelay
 from .autostart import Autostart
 from .command_gate import CommandGate, Verdict

@@ -13,7 +13,8 @@ from std_msgs.msg import Header
 
 from ..ros.interface import (ANKLE_JOINT, DRIVER_STATUS_NAME, EVENT_QOS, STREAM_QOS,
                              TOPIC_DIAGNOSTICS, TOPIC_PROSTHESIS_JOINT_STATES,
-                             TOPIC_PROSTHESIS_STATE, ankle_joint_state, ns_to_stamp)
+                             TOPIC_PROSTHESIS_STATE, ankle_joint_state)
+from ..ros.stamps import ns_to_stamp
 from ..ros.state_relay import publish_as_given
 
 #: ``DeviceSession.diagnostic_status`` levels -> ``DiagnosticStatus`` levels

@@ -1,10 +1,11 @@
 """The device interface of the VSeM on ROS: what the driver, the simulator and their clients share.
 
 One place for the names of the device side's topics and services, the QoS of each stream, the
-joint of its ``sensor_msgs/JointState`` messages and their conversion, the stamp <-> ns
-conversion, the fault bits of the driver and of the device with their names, and the signing of
-torque commands (:mod:`~vsem_driver.ros.command_auth`). The driver owns the interface;
-``emg_ankle_control`` is its client and imports it from here.
+joint of its ``sensor_msgs/JointState`` messages and their conversion, and the fault bits of
+the driver and of the device with their names. The driver owns the interface;
+``emg_ankle_control`` is its client and imports it from here. Its two neighbours are the homes
+of their names too: the stamp <-> ns conversion (:mod:`~vsem_driver.ros.stamps`) and the
+signing of torque commands (:mod:`~vsem_driver.ros.command_auth`).
 
 ROS-free: plain values and functions on duck-typed messages (rclpy's or ``rosbags``'), so the
 offline tools import it without rclpy; :meth:`StreamQos.profile` builds the rclpy profile.
@@ -15,10 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
-from .command_auth import (  # noqa: F401 (the one import point of command signing)
-    CommandKeyError, load_key, sign_command)
-from .stamps import (  # noqa: F401 (the one import point of the stamp conversions)
-    NS_PER_S, ns_age_s, ns_to_stamp, stamp_age_s, stamp_to_ns)
 
 # -- names ---------------------------------------------------------------------------------------
 DRIVER_NODE = 'vsem_driver_node'
