@@ -62,7 +62,7 @@ class ClosedLoop:
     """The three controller nodes started on a running :class:`vsem_harness.Vsem`."""
 
     def __init__(self, graph, vsem, msk_args: tuple[str, ...] = (),
-                 record_commands: bool = False):
+                 record_commands: bool = False, emg_fault_injection: bool = False):
         self.graph, self.vsem = graph, vsem
         node = vsem.node
         self.commands: list[tuple[float, AnkleTorque]] = []
@@ -80,9 +80,10 @@ class ClosedLoop:
         # sit-to-stand: the angles of the task stay inside the driver's range of motion. A
         # node-specific file, passed last: a plain -p is a wildcard that graph.yaml's
         # emg_acquisition_node section (standing_on_toes) would beat.
+        # emg_fault_injection: the acquisition takes EMG faults on ~/inject_fault
         task = graph.log_dir / 'acquisition_task.yaml'
         task.write_text(yaml.safe_dump({'emg_acquisition_node': {'ros__parameters': {
-            'synthetic_task': 'sit_to_stand'}}}))
+            'synthetic_task': 'sit_to_stand', 'allow_fault_injection': emg_fault_injection}}}))
         graph.start('emg_ankle_control', 'emg_acquisition_node',
                     *controller_args('--params-file', str(task)))
         vsem.check = None
