@@ -52,6 +52,11 @@ DRIVER_PARAMETERS = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_tex
 WATCHDOG = DRIVER_PARAMETERS['safety']['command_timeout']
 TICK = 1.0 / DRIVER_PARAMETERS['tick_rate']
 
+START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
+GRAPH_UP = 'start_graph.sh: graph up'   # its line once every node is up
+GRAPH_UP_TIMEOUT_S = 90.0   # s: six Python processes start on two loaded cores
+READY_SPIN_S = 0.05   # s the in-test nodes spin between two looks at a log
+
 # Domain ids 1..100 (Fast DDS ports stay valid there). Each id in use is reserved with an
 # exclusive lock on a file of a machine-wide folder, so test runs that share the machine (a
 # second checkout, a soak) never share a domain: with the loopback profile every participant of
@@ -93,6 +98,22 @@ def executable(package: str, name: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f'{path} is not installed: run scripts/setup.sh first')
     return path
+
+
+def start_launcher(graph: 'RosGraph', log: Path, *args: str, env: dict | None = None,
+                   timeout: float = GRAPH_UP_TIMEOUT_S) -> Child:
+    """``scripts/start_graph.sh ARGS`` in its own session, its output in ``log``, once it says
+    the graph is up; ``graph``'s in-test nodes spin meanwhile. For a test of the script's own
+    start and stop: the test sends the signals (:func:`stop_launcher`). Fails with the log's
+    tail, the script stopped, when it ends or ``timeout`` passes first."""
+    launcher = Child.start('start_graph', ['bash', str(START_GRAPH), *args], log,
+                           graph.env if env is None else env)
+    try:
+        launcher.wait_ready(GRAPH_UP, timeout, tick=lambda: graph.spin_for(READY_SPIN_S))
+    except processes.ProcessError as error:
+        stop_launcher(launcher)
+        raise AssertionError(f'{error}\n{launcher.text()[-3000:]}') from None
+    return launcher
 
 
 def stop_launcher(launcher: Child, first: signal.Signals = signal.SIGINT) -> int:

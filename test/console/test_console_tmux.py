@@ -40,12 +40,11 @@ from emg_ankle_control import profiles
 from emg_ankle_control.processes import Child
 from emg_ankle_control.recordings import bagio
 from emg_ankle_control.model import parameters
-from rosgraph import CONFIG, ROOT, stop_launcher
+from rosgraph import CONFIG, ROOT, start_launcher, stop_launcher
 from vsem_driver.device import protocol as proto
 
 pytestmark = pytest.mark.timeout(300)
 TMUX = shutil.which('tmux') or '/usr/bin/tmux'
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 WAIT_S = 60.0            # generous: a loaded 2-core machine
 SCREEN_POLL_S = 0.25
 COLUMNS, LINES = 160, 50
@@ -100,13 +99,12 @@ class Session:
         self.log = self.tmp / f'start_graph_{self.starts}.log'
         env = dict(self.graph.env, EMG_ANKLE_CAN_PORT=str(port))
         # the test stops and restarts the graph itself (graph lost and back)
-        self.script = Child.start('start_graph', [
-            'bash', str(START_GRAPH), '--sim', '--params', str(self.params),
+        self.script = start_launcher(
+            self.graph, self.log, '--sim', '--params', str(self.params),
             '--log-dir', str(self.tmp / f'graph_{self.starts}'),
             '--set', 'emg_acquisition_node:source:=file',
             '--set', f'emg_acquisition_node:file_path:={ROOT / "bags" / "mvc_calibration"}',
-            '--set', 'msk_node:torque_scale:=0.1'], self.log, env)
-        assert self.spin_until(lambda: 'graph up' in self.log.read_text()), self.evidence()
+            '--set', 'msk_node:torque_scale:=0.1', env=env)
         self.recorder = FrameRecorder(f'ws://127.0.0.1:{port}/')
 
     def stop_graph(self) -> None:

@@ -26,9 +26,8 @@ from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_control import profiles
 from emg_ankle_control.names import GRAPH_NODES
 from vsem_driver.ros.interface import DRIVER_NODE
-from emg_ankle_control.processes import Child
-from rosgraph import (CONFIG, PROBE_QOS, ROOT, SCHEDULING, TICK, WATCHDOG, stop_launcher,
-                      without_sys_nice)
+from rosgraph import (CONFIG, PROBE_QOS, ROOT, SCHEDULING, START_GRAPH, TICK, WATCHDOG,
+                      start_launcher, stop_launcher, without_sys_nice)
 from vsem_driver.device.reader_timing import parse_timing_text
 from vsem_harness import COUPLING
 from vsem_driver.device import protocol as proto
@@ -110,14 +109,9 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
     probe = ros_graph.node()
     probe.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append, PROBE_QOS)
     probe.create_subscription(ProsthesisState, '/prosthesis/state', states.append, PROBE_QOS)
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
-                                         '--log-dir', str(tmp_path / 'graph')],
-                         tmp_path / 'start_graph.log', ros_graph.env)
+    script = start_launcher(ros_graph, tmp_path / 'start_graph.log', '--sim', '--log-dir',
+                            str(tmp_path / 'graph'))
     try:
-        up = ros_graph.spin_until(
-            lambda: 'graph up' in (tmp_path / 'start_graph.log').read_text(), 60.0)
-        assert up, (tmp_path / 'start_graph.log').read_text()[-3000:]
         # the loop runs by itself (autostart): no fault, nothing to clear
         def running():
             return len(commands) > 100 and states and states[-1].enabled
@@ -157,13 +151,8 @@ def test_start_graph_sim_up_and_clean_stop(ros_graph, tmp_path, stop):
 
 def test_start_graph_stops_when_a_node_dies(ros_graph, tmp_path):
     log_path = tmp_path / 'start_graph.log'
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
-                                         '--log-dir', str(tmp_path / 'graph')],
-                         log_path, ros_graph.env)
+    script = start_launcher(ros_graph, log_path, '--sim', '--log-dir', str(tmp_path / 'graph'))
     try:
-        assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
-            log_path.read_text()[-3000:]
         victim = next(p for p in _graph_processes(ros_graph.domain_id)
                       if 'activation_node' in ' '.join(p.cmdline()))
         victim.kill()
@@ -185,14 +174,9 @@ def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph,
     ros_graph.node().create_subscription(AnkleTorque, '/ankle/torque_command', commands.append,
                                          PROBE_QOS)
     log_path = tmp_path / 'start_graph.log'
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = Child.start('start_graph', ['bash', str(ROOT / 'scripts' / 'start_graph.sh'), '--sim',
-                                         '--log-dir', str(tmp_path / 'graph'), '--realtime',
-                                         str(REALTIME_TEST_PRIORITY)],
-                         log_path, ros_graph.env)
+    script = start_launcher(ros_graph, log_path, '--sim', '--log-dir', str(tmp_path / 'graph'),
+                            '--realtime', str(REALTIME_TEST_PRIORITY))
     try:
-        assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
-            log_path.read_text()[-3000:]
         assert f'control nodes SCHED_FIFO {REALTIME_TEST_PRIORITY}' in log_path.read_text()
         assert ros_graph.spin_until(lambda: len(commands) > 50, 30.0), log_path.read_text()[-3000:]
         processes = graph_processes(script.pid)
@@ -224,7 +208,7 @@ def test_start_graph_realtime_runs_the_control_nodes_under_sched_fifo(ros_graph,
 ])
 def test_start_graph_refuses_a_realtime_priority_it_cannot_use(ros_graph, tmp_path, priority,
                                                                prefix, says):
-    command = (f'ulimit -r 0 && exec bash {ROOT / "scripts" / "start_graph.sh"} --sim '
+    command = (f'ulimit -r 0 && exec bash {START_GRAPH} --sim '
                f'--log-dir {tmp_path / "graph"} --realtime {priority}')
     # runs to completion: nothing to stop
     result = processes.run((without_sys_nice() if prefix else []) + ['bash', '-c', command],

@@ -11,18 +11,14 @@ from __future__ import annotations
 import ipaddress
 import os
 import signal
-import time
-from pathlib import Path
 
 import psutil
 import pytest
 
 from emg_ankle_control import processes
 from emg_ankle_control import dds
-from emg_ankle_control.processes import Child
-from rosgraph import ROOT, stop_launcher
+from rosgraph import GRAPH_UP, ROOT, START_GRAPH, start_launcher, stop_launcher
 
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 GRAPH_NODES = {'emg_acquisition_node', 'activation_node', 'msk_node', 'vsem_driver_node',
                'vsem_driver_node_relay', 'vsem_sim_node'}
 
@@ -40,25 +36,11 @@ def _graph_processes(root: psutil.Process) -> list[psutil.Process]:
     return found
 
 
-# a test of start_graph.sh's own start and stop: the test sends the signals
-def _wait_for_graph(log: Path, process: Child, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if 'graph up' in log.read_text(errors='replace'):
-            return
-        assert process.running(), log.read_text(errors='replace')[-3000:]
-        time.sleep(0.2)
-    raise AssertionError(f'graph not up in {timeout} s:\n{log.read_text(errors="replace")[-3000:]}')
-
-
 @pytest.mark.parametrize('stop_signal', [signal.SIGTERM, signal.SIGINT])
 def test_graph_on_loopback_without_shared_memory(ros_graph, tmp_path, stop_signal):
     log = tmp_path / 'start_graph.log'
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    graph = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--log-dir',
-                                         str(tmp_path)], log, ros_graph.env)
+    graph = start_launcher(ros_graph, log, '--sim', '--log-dir', str(tmp_path))
     try:
-        _wait_for_graph(log, graph, 90)
         probe = ros_graph.node('dds_probe')
         names = set()
 
@@ -92,7 +74,7 @@ def test_launchers_refuse_to_start_without_the_profile(child_processes, tmp_path
         # runs to completion: nothing to stop
         result = processes.run(command, env=env, capture_output=True, text=True, timeout=60)
         assert str(missing) in result.stderr and 'refusing' in result.stderr, result
-        assert 'graph up' not in result.stdout
+        assert GRAPH_UP not in result.stdout
     # runs to completion: nothing to stop
     assert 'status 1' in processes.run(
         ['bash', '-c', f'source {ROOT}/scripts/env.sh; echo "status $?"'], env=env,

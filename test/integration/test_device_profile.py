@@ -23,10 +23,8 @@ from emg_ankle_control import profiles
 from emg_ankle_control.cli import calibrate
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
 from emg_ankle_msgs.srv import SetEnabled
-from emg_ankle_control.processes import Child
-from rosgraph import PROBE_QOS, ROOT, stop_launcher
+from rosgraph import PROBE_QOS, ROOT, START_GRAPH, start_launcher, stop_launcher
 
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 CONFIG = ROOT / 'config'
 
 
@@ -162,11 +160,9 @@ def test_the_dry_run_prints_what_the_nodes_then_run_with(ros_graph, tmp_path):
     printed = yaml.safe_load(start_graph(ros_graph, tmp_path, '--sim', '--set', setting,
                                          '--dry-run').stdout)
     assert_nothing_started(ros_graph, tmp_path)
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = Child.start('start_graph', ['bash', str(START_GRAPH), '--sim', '--set', setting,
-                                          '--log-dir', str(tmp_path / 'graph')],
-                         tmp_path / 'start_graph.log', ros_graph.env)
     probe = ros_graph.node()
+    script = start_launcher(ros_graph, tmp_path / 'start_graph.log', '--sim', '--set', setting,
+                            '--log-dir', str(tmp_path / 'graph'))
     try:
         for node in ('msk_node', 'vsem_driver_node', 'emg_acquisition_node'):
             expected = profiles.flatten(printed[node]['ros__parameters'])
@@ -196,14 +192,9 @@ def test_the_device_profile_on_the_simulator_stays_disarmed_until_the_operator_a
     probe.create_subscription(AnkleTorque, '/ankle/torque_command', commands.append, PROBE_QOS)
     probe.create_subscription(ProsthesisState, '/prosthesis/state', states.append, PROBE_QOS)
     log_path = tmp_path / 'start_graph.log'
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    script = Child.start(
-        'start_graph', ['bash', str(START_GRAPH), '--sim', '--profile', 'device', '--emg-source',
-                        'synthetic', '--log-dir', str(tmp_path / 'graph')],
-        log_path, ros_graph.env)
+    script = start_launcher(ros_graph, log_path, '--sim', '--profile', 'device', '--emg-source',
+                            'synthetic', '--log-dir', str(tmp_path / 'graph'))
     try:
-        assert ros_graph.spin_until(lambda: 'graph up' in log_path.read_text(), 60.0), \
-            log_path.read_text()[-3000:]
         assert 'DISARMED' in log_path.read_text()
         # commands flow, the device's motor stays off and the driver holds the safe state
         assert ros_graph.spin_until(lambda: len(commands) > 200, 20.0)

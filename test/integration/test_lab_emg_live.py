@@ -29,11 +29,9 @@ from vsem_driver.ros.interface import (TOPIC_INTACT_JOINT_STATES, TOPIC_PROSTHES
                                        TOPIC_TORQUE_COMMAND)
 from vsem_driver.ros.stamps import stamp_to_ns
 from emg_ankle_msgs.msg import AnkleTorque, ProsthesisState
-from emg_ankle_control.processes import Child
-from rosgraph import PROBE_QOS, ROOT, stop_launcher
+from rosgraph import PROBE_QOS, start_launcher, stop_launcher
 
 pytestmark = pytest.mark.timeout(300)
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
 RATE = 1920.0                  # Hz, the amplifier's
 DURATION = 30.0                # s of recording (the file source loops it)
 CYCLE = 6.0                    # s: a TA burst, rest, a GAS burst, rest
@@ -80,19 +78,6 @@ def _run(ros_graph, tool: str, *args: str) -> subprocess.CompletedProcess:
     return result
 
 
-# a test of start_graph.sh's own start and stop: the test sends the signals
-def _wait_for(path: Path, text: str, process: Child, timeout: float) -> None:
-    import time
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if text in path.read_text(errors='replace'):
-            return
-        assert process.running(), path.read_text(errors='replace')[-3000:]
-        time.sleep(0.2)
-    raise AssertionError(f'{text!r} not in {path} within {timeout} s:\n'
-                         f'{path.read_text(errors="replace")[-3000:]}')
-
-
 def _file_phase(recording: Path) -> tuple[np.ndarray, np.ndarray]:
     """(torque, phase in the cycle of the file, s) of every recorded torque command: a command's
     stamp is the acquisition time of the EMG sample it was computed from, and packet ``q`` of
@@ -117,13 +102,6 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
     assert 'mV' in calibration.stdout, calibration.stdout   # reported in the file's unit
 
     log = tmp_path / 'start_graph.log'
-    # a test of start_graph.sh's own start and stop: the test sends the signals
-    graph = Child.start('start_graph', [
-        'bash', str(START_GRAPH), '--sim', '--params', str(params), '--log-dir',
-        str(tmp_path / 'graph'), '--set', 'emg_acquisition_node:source:=file',
-        '--set', f'emg_acquisition_node:file_path:={lab_file}',
-        '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
-        '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}'], log, ros_graph.env)
     recording = tmp_path / 'recording'
     commands, states = [], []
     probe = ros_graph.node()
@@ -131,8 +109,13 @@ def test_lab_emg_plays_through_the_live_graph(ros_graph, tmp_path):
         probe.create_subscription(AnkleTorque, TOPIC_TORQUE_COMMAND, commands.append, PROBE_QOS),
         probe.create_subscription(ProsthesisState, TOPIC_PROSTHESIS_STATE, states.append,
                                   PROBE_QOS)]
+    graph = start_launcher(
+        ros_graph, log, '--sim', '--params', str(params), '--log-dir', str(tmp_path / 'graph'),
+        '--set', 'emg_acquisition_node:source:=file',
+        '--set', f'emg_acquisition_node:file_path:={lab_file}',
+        '--set', f'emg_acquisition_node:file_columns:={COLUMNS}',
+        '--set', f'emg_acquisition_node:samples_per_packet:={PACKET}')
     try:
-        _wait_for(log, 'graph up', graph, 90)
         # the loop runs by itself (autostart) once the model has the device's first angle
         assert ros_graph.spin_until(lambda: commands and states and states[-1].enabled, 30.0), \
             log.read_text()[-3000:]
