@@ -24,7 +24,7 @@ import pytest
 import yaml
 
 from emg_ankle_control import profiles
-from emg_ankle_control import processes
+from emg_ankle_control import processes, resources
 from emg_ankle_control.processes import GRAPH_STOP_WAITS_S, Child
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,8 +52,8 @@ DRIVER_PARAMETERS = yaml.safe_load((CONFIG / profiles.SIMULATOR.driver).read_tex
 WATCHDOG = DRIVER_PARAMETERS['safety']['command_timeout']
 TICK = 1.0 / DRIVER_PARAMETERS['tick_rate']
 
-START_GRAPH = ROOT / 'scripts' / 'start_graph.sh'
-GRAPH_UP = 'start_graph.sh: graph up'   # its line once every node is up
+START_GRAPH = ROOT / resources.START_GRAPH
+GRAPH_UP = resources.GRAPH_UP
 GRAPH_UP_TIMEOUT_S = 90.0   # s: six Python processes start on two loaded cores
 READY_SPIN_S = 0.05   # s the in-test nodes spin between two looks at a log
 

@@ -23,6 +23,8 @@ PACKAGE = 'emg_ankle_control'
 MESSAGES_PACKAGE = 'emg_ankle_msgs'
 ROOT_ENV = 'EMG_ANKLE_ROOT'
 START_GRAPH = Path('scripts') / 'start_graph.sh'
+#: The line start_graph.sh prints once every node of the graph is up
+GRAPH_UP = 'start_graph.sh: graph up'
 #: The real treadmill walking trial (OpenSim files, its SOURCE.md and LICENSE), in data_dir().
 REAL_WALKING_TRIAL = 'ceinms-rt-subject06-walk36'
 _HOW = (f'set {ROOT_ENV} to the emg-ankle checkout (source scripts/env.sh) or source the '

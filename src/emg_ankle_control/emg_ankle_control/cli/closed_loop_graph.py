@@ -209,8 +209,8 @@ def run_trial(bag: Path, task: str, label: str, params_yaml: Path, args, env: di
             *extra_settings],
             logs / 'start_graph.log', env)
         children.append(graph)
-        _wait_for(graph, lambda text: 'start_graph.sh: graph up' in text,
-                  GRAPH_START_TIMEOUT_S, 'graph (start_graph.sh: graph up)')
+        _wait_for(graph, lambda text: resources.GRAPH_UP in text,
+                  GRAPH_START_TIMEOUT_S, f'graph ({resources.GRAPH_UP})')
         recorder = Child.start('bag_record', [
             _tool('bag_record'), str(recording), '--task', task, '--topics',
             *(f'{topic}={msgtype}' for topic, msgtype in RECORDED_TOPICS.items())],
