@@ -52,3 +52,4 @@ msk_node:
     angle_source: prosthesis     # prosthesis (/prosthesis/state, closed loop) | intact (/intact/joint_states)
     angle_sync: latest           # latest | stamp (pair each EMG sample with the angle of its time)
     max_angle_age: 0.05          # s; an older angle means no torque command (driver watchdog takes over)
+    velocity_cutoff: 1.0         # Hz, low-pass of the ankle velocity the model sees (docs/closed_loop.md)

@@ -1,23 +1,30 @@
 """The simulated prosthesis in a closed loop with the driver's safety supervisor, without
-processes: the pure rig of the envelope tests (docs/safety.md, "The soft range of motion").
+processes: the pure rig of the envelope tests (docs/safety.md, "The soft range of motion") and
+of the MSK model in the loop (docs/closed_loop.md, "The muscles' damping in the loop").
 
 The device (``vsem_driver.sim.mechanics.SimulatedVsem``) steps at its integration step; its state
 frames (500 Hz) reach the supervisor, and the supervisor's torque frames reach the device, each
 ``round_trip / 2`` plus a uniform random ``jitter`` later; commands come at 100 Hz, as from the
-MSK node with 10-sample EMG packets.
+MSK node with 10-sample EMG packets, computed from the newest state frame the driver received.
 """
 from __future__ import annotations
 
 import heapq
 import random
+import math
 from typing import Callable, NamedTuple
 
+from emg_ankle_control.model.msk import MuscleModel, VelocityLowPass
+from emg_ankle_control.model.parameters import MskParameters
 from vsem_driver.device.safety.limits import SafetyLimits
 from vsem_driver.device.safety.supervisor import SafetySupervisor
 from vsem_driver.sim.mechanics import HumanCoupling, IntactJoint, SimParameters, SimulatedVsem
 
 STATE_PERIOD_STEPS = 4      # 500 Hz at the 0.5 ms step
 COMMAND_PERIOD_STEPS = 20   # 100 Hz
+
+# command(t, angle, velocity): torque (N*m) from the time and the newest state frame received
+Command = Callable[[float, float, float], float]
 
 
 class Approach(NamedTuple):
@@ -36,40 +43,59 @@ class Approach(NamedTuple):
         return self.lowest - limits.min_ankle_angle
 
 
-def step_command(torque: float, at: float = 0.2) -> Callable[[float], float]:
-    return lambda t: torque if t >= at else 0.0
+def step_command(torque: float, at: float = 0.2) -> Command:
+    return lambda t, angle, velocity: torque if t >= at else 0.0
 
 
-def ramp_command(torque: float, seconds: float = 1.0) -> Callable[[float], float]:
-    return lambda t: torque * min(t / seconds, 1.0)
+def ramp_command(torque: float, seconds: float = 1.0) -> Command:
+    return lambda t, angle, velocity: torque * min(t / seconds, 1.0)
 
 
-def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits = SafetyLimits(),
+def model_command(params: MskParameters, dorsiflexor: float, plantarflexor: float,
+                  velocity_cutoff: float, rise: float = 1.0) -> Command:
+    """The MSK node's command: eqs. 3-12 on the measured angle and on the velocity low-passed
+    at ``velocity_cutoff`` (Hz, 0: unfiltered), as ``msk_node`` runs, with the activations
+    rising linearly over ``rise`` s and constant after."""
+    model, velocity_filter = MuscleModel(params), VelocityLowPass(velocity_cutoff)
+
+    def command(t: float, angle: float, velocity: float) -> float:
+        seen = velocity_filter.process(t, velocity)[0]
+        share = min(t / rise, 1.0)
+        return float(model.evaluate(share * dorsiflexor, share * plantarflexor, angle,
+                                    seen).torque)
+    return command
+
+
+def run(command: Command, seconds: float, limits: SafetyLimits = SafetyLimits(),
         round_trip: float = 0.002, jitter: float = 0.0, coupling: HumanCoupling | None = None,
         seed: int = 0,
         intact: Callable[[float], IntactJoint] = lambda t: IntactJoint(0.0, 0.0, 0.0)
         ) -> Approach:
-    """Drive the simulated foot with ``command(t)`` (N*m) through the supervisor for ``seconds``.
+    """Drive the simulated foot with ``command(t, angle, velocity)`` (N*m) through the
+    supervisor for ``seconds``.
 
     ``coupling``: the person on the prosthesis, following the intact ankle ``intact(t)``
-    (standing still at 0 rad by default); None: the free foot.
+    (standing still at 0 rad by default), the prosthesis starting at the intact angle; None: the
+    free foot.
     """
     rng = random.Random(seed)
+    worn = coupling is not None
+    start = intact(0.0).angle if worn else 0.0
     supervisor = SafetySupervisor(limits, 0.0)
     supervisor.on_device_heartbeat(0.0)
-    supervisor.on_device_state(0.0, 0.0, 0.0)
+    supervisor.on_device_state(0.0, start, 0.0)
     supervisor.on_device_status(0.0, True, 0)
     granted, reason = supervisor.request_enable(0.0)
     assert granted, reason
-    sim = SimulatedVsem(SimParameters())
+    sim = SimulatedVsem(SimParameters(), angle=start)
     step = sim.parameters.step
-    worn = coupling is not None
+    received = (start, 0.0)   # the newest state frame the driver has, (angle, velocity)
     coupling = coupling or HumanCoupling()
     to_driver: list[tuple[float, int, float, float]] = []
     to_device: list[tuple[float, int, float, bool]] = []
     order = 0
     reference, enabled = 0.0, False
-    highest = lowest = 0.0
+    highest = lowest = start
     tail: list[float] = []
     sent: list[tuple[float, float]] = []
 
@@ -85,13 +111,14 @@ def run(command: Callable[[float], float], seconds: float, limits: SafetyLimits 
             heapq.heappush(to_driver, (delayed(t), order, measured.angle, measured.velocity))
         while to_driver and to_driver[0][0] <= t:
             _, _, angle, velocity = heapq.heappop(to_driver)
+            received = (angle, velocity)
             supervisor.on_device_heartbeat(t)
             output = supervisor.on_device_state(t, angle, velocity)
             if output.torque_frame or not output.enable:
                 heapq.heappush(to_device, (delayed(t), order, output.torque_to_send,
                                            output.enable))
         if k % COMMAND_PERIOD_STEPS == 0:
-            output = supervisor.on_command(t, command(t), age=0.005)
+            output = supervisor.on_command(t, command(t, *received), age=0.005)
             heapq.heappush(to_device, (delayed(t), order, output.torque_to_send, output.enable))
         while to_device and to_device[0][0] <= t:
             _, _, reference, enabled = heapq.heappop(to_device)
@@ -152,6 +179,50 @@ def rest_sweep(round_trips=(0.002, 0.006, 0.012), seeds=range(4), jitter: float 
     return '\n'.join(lines)
 
 
+def model_at_rest(params: MskParameters, plantarflexor: float, velocity_cutoff: float,
+                  angle: float = math.radians(-20.0), dorsiflexor: float = 0.09,
+                  round_trip: float = 0.006, jitter: float = 0.003, seconds: float = 3.0,
+                  seed: int = 0, rise: float = 1.0) -> Approach:
+    """The MSK model in the loop, worn by the simulated person (``config/sim/person.yaml``) who
+    stands still at ``angle`` (on the toes by default). Over ``rise`` s the activations grow to
+    theirs and the person's load with them, the load always the model's torque at rest at
+    ``angle``: if the loop is stable, the ankle stays at rest at ``angle``. TA 0.09: the II.B
+    pipeline's noise floor on the consistent subject (docs/closed_loop.md)."""
+    model = MuscleModel(params)
+
+    def intact(t: float) -> IntactJoint:
+        share = min(t / rise, 1.0)
+        load = model.evaluate(share * dorsiflexor, share * plantarflexor, angle, 0.0).torque
+        return IntactJoint(angle, 0.0, float(load))
+    return run(model_command(params, dorsiflexor, plantarflexor, velocity_cutoff, rise), seconds,
+               SafetyLimits(), round_trip, jitter,
+               HumanCoupling(stiffness=300.0, damping=5.0, load_scale=1.0), seed, intact=intact)
+
+
+def damping_table(params: MskParameters, cutoffs=(0.0, 1.0, 2.0),
+                  round_trips=(0.006, 0.012, 0.020),
+                  activations=(0.2, 0.4, 0.6, 0.8)) -> str:
+    """docs/closed_loop.md's table: the swing of the worn ankle (deg, max - min over the last
+    0.5 s of 3 s) with the model in the loop, by velocity cutoff, round trip and GAS
+    activation."""
+    header = ' | '.join(f'GAS {a:g}' for a in activations)
+    rows = [f'| velocity_cutoff | round trip | {header} |',
+            '|---|---|' + '---|' * len(activations)]
+    for cutoff in cutoffs:
+        for round_trip in round_trips:
+            cells = []
+            for activation in activations:
+                approach = model_at_rest(params, activation, cutoff, round_trip=round_trip)
+                cells.append(f'{math.degrees(approach.final_swing):.2f}'
+                             + (f' (faults {approach.faults})' if approach.faults else ''))
+            rows.append(f'| {cutoff:g} Hz | {1e3 * round_trip:g} ms | {" | ".join(cells)} |')
+    return '\n'.join(rows)
+
+
 if __name__ == '__main__':
     import sys
-    print(rest_sweep() if '--sweep' in sys.argv[1:] else worst_case_table())
+    if sys.argv[1:2] == ['--damping']:   # --damping PARAMS.yaml
+        from emg_ankle_control.model.parameters import load_yaml
+        print(damping_table(load_yaml(sys.argv[2])))
+    else:
+        print(rest_sweep() if '--sweep' in sys.argv[1:] else worst_case_table())

@@ -1,7 +1,7 @@
 """The live graph, fed from a file, computes the same numbers as the offline tools.
 
 Real processes: ``emg_acquisition_node`` (file source) -> ``activation_node`` -> ``msk_node``
-(intact angle, stamp pairing), started from their installed executables, over loopback DDS.
+(intact angle, stamp pairing, the velocity unfiltered as ``predict`` has it), started from their installed executables, over loopback DDS.
 The test records every message and compares it, message by message, with the batch pipeline of
 the model library (what ``predict`` runs) on the same file.
 """
@@ -52,7 +52,7 @@ def _run_graph(ros_graph, trial_path, expected, extra_acquisition=()):
     common = ('--ros-args', '--params-file', str(PARAMS))
     ros_graph.start('emg_ankle_control', 'msk_node', *common,
                     '-p', 'angle_source:=intact', '-p', 'angle_sync:=stamp',
-                    '-p', 'max_angle_age:=1.0')
+                    '-p', 'max_angle_age:=1.0', '-p', 'velocity_cutoff:=0.0')
     ros_graph.start('emg_ankle_control', 'activation_node', *common)
     # every link of the chain is discovered before the recording starts (then, reliable QoS
     # delivers every message): the probe's recorders of /emg/activation and

@@ -71,6 +71,39 @@ def test_velocity_estimator_backward_difference_across_packets():
     assert list(second) == pytest.approx([-1.0])
 
 
+def test_velocity_low_pass_sample_by_sample_equals_the_whole_array():
+    """Irregular stamps (state frames arrive in bursts) and a stamp that goes back."""
+    rng = np.random.default_rng(5)
+    stamps = np.cumsum(rng.uniform(0.0, 0.004, 3000))
+    stamps[1500:] -= 2.0
+    velocity = rng.normal(0.0, 1.0, 3000)
+    whole = msk.VelocityLowPass(1.0).process(stamps, velocity)
+    streaming = msk.VelocityLowPass(1.0)
+    one_by_one = [streaming.process(t, v)[0] for t, v in zip(stamps, velocity)]
+    np.testing.assert_array_equal(one_by_one, whole)
+
+
+def test_velocity_low_pass_is_first_order_at_its_cutoff():
+    """A step settles with the time constant 1 / (2 pi cutoff); a sine at the cutoff passes at
+    1 / sqrt(2); the first sample passes unchanged; cutoff 0 passes everything."""
+    stamps = np.arange(0.0, 5.0, 0.002)
+    step = msk.VelocityLowPass(2.0).process(stamps, np.r_[0.0, np.ones(stamps.size - 1)])
+    tau = 1.0 / (2.0 * math.pi * 2.0)
+    assert step[0] == 0.0
+    assert np.interp(tau, stamps, step) == pytest.approx(1.0 - math.exp(-1.0), abs=1e-3)
+    sine = msk.VelocityLowPass(2.0).process(stamps, np.sin(2.0 * math.pi * 2.0 * stamps))
+    assert np.ptp(sine[stamps > 3.0]) / 2.0 == pytest.approx(1.0 / math.sqrt(2.0), rel=1e-2)
+    assert msk.VelocityLowPass(3.0).process([7.0], [1.5])[0] == 1.5
+    raw = np.sin(stamps)
+    np.testing.assert_array_equal(msk.VelocityLowPass(0.0).process(stamps, raw), raw)
+
+
+@pytest.mark.parametrize('cutoff', [-1.0, 51.0, math.nan])
+def test_velocity_low_pass_refuses_a_cutoff_outside_its_range(cutoff):
+    with pytest.raises(ValueError, match=r'velocity_cutoff = .* Hz is outside \[0, 50\] Hz'):
+        msk.VelocityLowPass(cutoff)
+
+
 @pytest.mark.parametrize('envelope', [False, True])
 def test_streaming_equals_batch_on_long_random_input(envelope):
     fs, n = 1000.0, 40000

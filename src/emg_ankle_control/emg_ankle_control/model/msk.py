@@ -2,8 +2,9 @@
 
 Streaming: :class:`EmgProcessor` (II.B) -> :class:`ActivationDynamics` (eqs. 1-2) ->
 :class:`MuscleModel` (eqs. 3-12), with :class:`AngleVelocityEstimator` when no measured ankle
-velocity exists. Batch (:func:`predict_batch`) runs the same objects once over whole arrays, so
-the two forms cannot differ; :func:`predict_activation` is the part that depends only on the EMG
+velocity exists, and :class:`VelocityLowPass`, the velocity the controller's model sees. Batch
+(:func:`predict_batch`) runs the same objects once over whole arrays, so the two forms cannot
+differ; :func:`predict_activation` is the part that depends only on the EMG
 and activation parameters, for the fitter to compute once per (d, A).
 
 Angles in and out are clinical (rad, + dorsiflexion); theta is formed only through
@@ -11,6 +12,7 @@ Angles in and out are clinical (rad, + dorsiflexion); theta is formed only throu
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -22,7 +24,7 @@ from .activation import ActivationDynamics
 from .conventions import (degrees_from_radians, model_angle_from_clinical,
                           model_velocity_from_clinical)
 from .emg import EmgProcessor
-from .parameters import MUSCLES, MskParameters, check_sample_rate
+from .parameters import MUSCLES, MskParameters, ParameterError, check_sample_rate
 
 # eq. 12: the dorsiflexor's torque counts +, the plantarflexor's -.
 TORQUE_SIGNS = {'dorsiflexor': 1.0, 'plantarflexor': -1.0}
@@ -181,6 +183,45 @@ class AngleVelocityEstimator:
         previous = angle[:1] if self._previous is None else self._previous
         self._previous = angle[-1:].copy()
         return (angle - np.concatenate((previous, angle[:-1]))) * self.sample_rate
+
+
+MAX_VELOCITY_CUTOFF = 50.0  # Hz
+
+
+class VelocityLowPass:
+    """First-order low-pass of the ankle velocity that eq. 10 sees in the controller.
+
+    ``y += (1 - exp(-2 pi cutoff dt)) (x - y)``, with ``dt`` the time since the previous sample
+    taken from the samples' own stamps (a device's state frames arrive irregularly), 0 when a
+    stamp goes back (a replayed trial starting again). The first sample passes unchanged;
+    ``cutoff`` 0 passes every sample unchanged. Why the controller needs it: eq. 10 makes the
+    muscles a damper of tens of N*m*s/rad, which a delayed loop through a series elastic
+    actuator cannot render (docs/closed_loop.md, "The muscles' damping in the loop").
+    """
+
+    def __init__(self, cutoff: float) -> None:
+        if not (math.isfinite(cutoff) and 0.0 <= cutoff <= MAX_VELOCITY_CUTOFF):
+            raise ParameterError(f'velocity_cutoff = {cutoff:g} Hz is outside '
+                                 f'[0, {MAX_VELOCITY_CUTOFF:g}] Hz')
+        self.cutoff = float(cutoff)
+        self._rate = 2.0 * math.pi * self.cutoff  # rad/s
+        self._time: float | None = None
+        self._value = 0.0
+
+    def process(self, time: ArrayLike, velocity: ArrayLike) -> np.ndarray:
+        """Filtered velocities (n,) of samples at ``time`` (s, n), after the previous call's."""
+        times = np.asarray(time, dtype=float).reshape(-1)
+        values = np.asarray(velocity, dtype=float).reshape(-1)
+        if self.cutoff == 0.0:
+            return values.copy()
+        out = np.empty_like(values)
+        for k, (t, x) in enumerate(zip(times.tolist(), values.tolist())):
+            if self._time is not None:
+                gain = 1.0 - math.exp(-self._rate * max(t - self._time, 0.0))
+                x = self._value + gain * (x - self._value)
+            self._time, self._value = t, x
+            out[k] = x
+        return out
 
 
 class Activation(NamedTuple):

@@ -14,7 +14,11 @@ Angle source (parameter ``angle_source``):
 
 Angle pairing (parameter ``angle_sync``): ``latest`` uses the newest angle received; ``stamp``
 pairs every EMG sample with the newest angle stamped at or before it, waiting until the angle
-stream has reached the sample's time (replay of a recorded trial reproduces ``predict`` exactly).
+stream has reached the sample's time (replay of a recorded trial reproduces ``predict`` exactly,
+with ``velocity_cutoff`` 0).
+
+The velocity that enters the model is low-passed at ``velocity_cutoff`` (``VelocityLowPass``,
+on the angle samples' stamps), and the commands and ``/msk/state`` carry the filtered velocity.
 
 A stale angle (older than ``max_angle_age`` s, or no angle yet) means no command is published,
 so the driver's watchdog takes the device to its safe state. Runtime parameter changes are
@@ -61,6 +65,11 @@ class MskNodeSettings:
                                         f'{", ".join(ANGLE_SYNCS)} (stamp: replay as predict)')
     max_angle_age: float = bounded(0.05, 's', 0.0, 1.0, 'an older ankle angle (or none yet) '
                                    'means no torque command, s', low_inclusive=False)
+    velocity_cutoff: float = bounded(1.0, 'Hz', 0.0, model_msk.MAX_VELOCITY_CUTOFF,
+                                     'first-order low-pass of the ankle velocity the model sees '
+                                     '(0: unfiltered); the muscles\' damping is not renderable '
+                                     'through the loop at higher frequencies, '
+                                     'docs/closed_loop.md; read at start-up')
     torque_scale: float = bounded(1.0, '', 0.0, 1.0, "gain on the model's torque before it is "
                                   'commanded (1: the model as fitted; the open-loop seated task '
                                   'uses less, docs/closed_loop.md); run-time settable')
@@ -93,6 +102,7 @@ class MskNode(Node):
         self.model = model_msk.MuscleModel(self.guard.params)
         self.health = Health(self, MSK_NODE)
         self._stale_log = LogThrottle()
+        self._velocity_filter = model_msk.VelocityLowPass(self.settings['velocity_cutoff'])
         # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
         self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
         self._pending: collections.deque = collections.deque()
@@ -120,8 +130,9 @@ class MskNode(Node):
         values = {c.name: c.value for c in changes}
         if 'angle_source' in values:
             return 'angle_source cannot change at run time: restart the node'
-        if 'command_key_file' in values:
-            return 'command_key_file cannot change at run time: restart the node'
+        for name in ('command_key_file', 'velocity_cutoff'):
+            if name in values:
+                return f'{name} cannot change at run time: restart the node'
         reason = self._check_node_parameters_values(values)
         if not reason:
             self.settings.update({k: v for k, v in values.items() if k in PARAMETERS})
@@ -145,6 +156,7 @@ class MskNode(Node):
         if not (np.isfinite(angle) and np.isfinite(velocity)):
             self.health.count('nonfinite_angles_dropped')
             return
+        velocity = float(self._velocity_filter.process(stamp * 1e-9, velocity)[0])
         self._angles.append((stamp, angle, velocity, time.monotonic()))
         if self.settings['angle_sync'] == 'stamp':
             self._process_pending()
