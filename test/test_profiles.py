@@ -10,7 +10,6 @@ import yaml
 
 from emg_ankle_control import profiles
 from emg_ankle_control.cli.graph_check import declared_defaults
-from emg_ankle_control.model.parameters import SCHEMA
 from emg_ankle_control.names import MSK_NODE
 from vsem_driver.ros.interface import DRIVER_NODE
 
@@ -87,14 +86,17 @@ def test_a_file_that_is_no_parameter_file_is_refused_naming_it(tmp_path):
 # -- the device path's refusals ----------------------------------------------------------------
 DEVICE_DRIVER = profiles.effective_parameters(DRIVER_NODE, [CONFIG / profiles.DEVICE.driver],
                                               declared_defaults(DRIVER_NODE))
-CALIBRATED = {spec.name: spec.default for spec in SCHEMA} | {
+DEVICE_MODEL = profiles.effective_parameters(MSK_NODE, [CONFIG / profiles.DEVICE.graph],
+                                             declared_defaults(MSK_NODE))
+CALIBRATED = declared_defaults(MSK_NODE) | {
     'emg.mvc_dorsiflexor': 4e-4, 'emg.mvc_plantarflexor': 3e-4,
     'emg.mvc_source': 'calibrate mvc.sto on 2026-12-24 (mvc)'}
 LSL = {'source': 'lsl'}
 
 
 def refusals(acquisition=LSL, model=CALIBRATED, driver=DEVICE_DRIVER, bench_emg=False):
-    return profiles.device_refusals(acquisition, model, driver, DEVICE_DRIVER, bench_emg)
+    return profiles.device_refusals(acquisition, model, driver, DEVICE_DRIVER, DEVICE_MODEL,
+                                    bench_emg)
 
 
 def test_the_device_profile_with_the_persons_calibration_and_the_amplifier_passes():
@@ -113,8 +115,7 @@ def test_emg_that_is_not_the_persons_is_refused_unless_it_is_a_bench_test(acquis
 
 
 def test_model_parameters_without_measured_mvc_values_are_refused():
-    for model in ({spec.name: spec.default for spec in SCHEMA},
-                  CALIBRATED | {'emg.mvc_source': ''}):
+    for model in (declared_defaults(MSK_NODE), CALIBRATED | {'emg.mvc_source': ''}):
         found = refusals(model=model)
         assert len(found) == 1 and 'emg.mvc_source is empty' in found[0]
 
@@ -133,6 +134,17 @@ def test_the_simulators_driver_settings_are_refused_on_the_device(change, says):
 
 def test_a_stricter_timeout_than_the_device_profiles_is_allowed():
     assert refusals(driver=DEVICE_DRIVER | {'safety.command_timeout': 0.05}) == []
+
+
+@pytest.mark.parametrize('cutoff', [0.0, 2.0])
+def test_a_looser_velocity_cutoff_than_the_device_profiles_is_refused(cutoff):
+    found = refusals(model=CALIBRATED | {'velocity_cutoff': cutoff})
+    assert len(found) == 1 and f'velocity_cutoff = {cutoff:g} Hz is looser' in found[0], found
+
+
+def test_a_stricter_velocity_cutoff_than_the_device_profiles_is_allowed():
+    stricter = DEVICE_MODEL['velocity_cutoff'] / 2
+    assert refusals(model=CALIBRATED | {'velocity_cutoff': stricter}) == []
 
 
 def test_the_simulator_profile_on_the_device_is_refused_for_each_of_its_settings():

@@ -124,6 +124,16 @@ def test_the_simulators_driver_settings_are_refused_on_the_device(ros_graph, tmp
     assert_nothing_started(ros_graph, tmp_path)
 
 
+def test_the_model_on_an_unfiltered_velocity_is_refused_on_the_device(ros_graph, tmp_path,
+                                                                      calibrated):
+    result = start_graph(ros_graph, tmp_path, '--params', str(calibrated), '--emg-source', 'lsl',
+                         '--set', 'msk_node:velocity_cutoff:=0.0')
+    found = refusals(result)
+    assert result.returncode == 2 and len(found) == 1, result.stderr
+    assert 'msk_node velocity_cutoff = 0 Hz is looser' in found[0]
+    assert_nothing_started(ros_graph, tmp_path)
+
+
 def test_a_missing_can_device_is_refused_in_one_line(ros_graph, tmp_path, calibrated):
     result = start_graph(ros_graph, tmp_path, '--params', str(calibrated), '--emg-source', 'lsl')
     assert result.returncode == 2

@@ -36,6 +36,8 @@ TOPIC_INJECT_EMG_FAULT = '~/inject_fault'
 # run-time parameters of the MSK node (the console sets them)
 PARAMETER_TORQUE_SCALE = 'torque_scale'
 PARAMETER_MAX_ANGLE_AGE = 'max_angle_age'
+# start-up parameter of the MSK node: the low-pass of the velocity its model sees (Hz)
+PARAMETER_VELOCITY_CUTOFF = 'velocity_cutoff'
 
 DORSIFLEXOR_CHANNEL = 'tibialis_anterior'
 PLANTARFLEXOR_CHANNEL = 'gastrocnemius_medialis'

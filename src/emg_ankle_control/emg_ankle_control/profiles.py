@@ -20,6 +20,7 @@ from typing import Any, Iterable, Mapping, NamedTuple
 import yaml
 
 from .model.parameters import MVC_PARAMETERS, MVC_SOURCE_PARAMETER
+from .names import MSK_NODE, PARAMETER_VELOCITY_CUTOFF
 
 
 class Profile(NamedTuple):
@@ -129,7 +130,7 @@ def as_yaml(node: str, parameters: Mapping[str, Any]) -> str:
 
 def device_refusals(acquisition: Mapping[str, Any] | None, model: Mapping[str, Any],
                     driver: Mapping[str, Any], device_driver: Mapping[str, Any],
-                    bench_emg: bool) -> list[str]:
+                    device_model: Mapping[str, Any], bench_emg: bool) -> list[str]:
     """Why the device path must not start with these effective parameters (empty: it may).
 
     Parameters
@@ -137,8 +138,9 @@ def device_refusals(acquisition: Mapping[str, Any] | None, model: Mapping[str, A
     acquisition : mapping or None
         The acquisition node's parameters; None when the graph runs without it (its EMG then
         comes from a bag player: a recording).
-    model : mapping
-        The model parameters the activation and MSK nodes read (``--params``).
+    model, device_model : mapping
+        The MSK node's effective parameters (its own and the model's, ``--params``), and the
+        device profile's own.
     driver, device_driver : mapping
         The driver's effective parameters, and the device profile's own.
     bench_emg : bool
@@ -167,6 +169,12 @@ def device_refusals(acquisition: Mapping[str, Any] | None, model: Mapping[str, A
     if driver.get('autostart'):
         reasons.append('vsem_driver_node autostart = true would arm the motor without an '
                        'operator: the device profile has autostart = false')
+    cutoff, device_cutoff = (m[PARAMETER_VELOCITY_CUTOFF] for m in (model, device_model))
+    if cutoff == 0.0 or cutoff > device_cutoff:
+        reasons.append(f'{MSK_NODE} {PARAMETER_VELOCITY_CUTOFF} = {cutoff:g} Hz is looser than the '
+                       f'device profile\'s {device_cutoff:g} Hz (0: unfiltered): the muscles\' '
+                       f'damping would ring the prosthesis (docs/closed_loop.md, "The muscles\' '
+                       f'damping in the loop")')
     for name in TIMEOUTS:
         if name in driver and driver[name] > device_driver[name]:
             reasons.append(f'vsem_driver_node {name} = {driver[name]:g} s is looser than the '

@@ -10,9 +10,10 @@ node's declared defaults (:func:`emg_ankle_control.profiles.effective_parameters
 
 - ``--profile device`` (the real prosthesis): refuses, with one line per reason and exit status
   2, recorded EMG without ``--bench-emg``, model parameters without measured MVC values, the
-  simulator's driver settings (its bus, autostart, its looser timeouts), and a CAN bus that
-  cannot be opened (it is opened and closed again here, before any node opens it). With
-  ``--bench-emg`` it prints that the EMG is not the person's.
+  simulator's driver settings (its bus, autostart, its looser timeouts), an ``msk_node``
+  ``velocity_cutoff`` looser than the device profile's, and a CAN bus that cannot be opened
+  (it is opened and closed again here, before any node opens it). With ``--bench-emg`` it
+  prints that the EMG is not the person's.
 - ``--dry-run``: prints each node's effective parameters as YAML under its name, after the same
   checks.
 
@@ -90,9 +91,12 @@ def command(profile: str, nodes: dict[str, list[Path]], bench_emg: bool, dry_run
         device_driver = profiles.effective_parameters(
             DRIVER_NODE, [resources.config_dir() / profiles.DEVICE.driver],
             declared_defaults(DRIVER_NODE))
+        device_model = profiles.effective_parameters(
+            MSK_NODE, [resources.config_dir() / profiles.DEVICE.graph],
+            declared_defaults(MSK_NODE))
         refusals = profiles.device_refusals(effective.get(EMG_ACQUISITION_NODE),
                                             effective[MSK_NODE], effective[DRIVER_NODE],
-                                            device_driver, bench_emg)
+                                            device_driver, device_model, bench_emg)
         if not refusals:   # the bus last: it is the device's, opened only for good settings
             refusals += filter(None, [bus_refusal(effective[DRIVER_NODE])])
     if dry_run:

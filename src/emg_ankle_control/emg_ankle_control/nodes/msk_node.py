@@ -41,7 +41,8 @@ from emg_ankle_control.nodes.common import (Health, ModelParameterGuard, declare
                                             declare_node_parameters, refuse_unknown_overrides)
 from emg_ankle_control.codec import ActivationPacketError, activation_arrays, sample_time_ns
 from emg_ankle_control.names import (MSK_NODE, PARAMETER_MAX_ANGLE_AGE, PARAMETER_TORQUE_SCALE,
-                                     TOPIC_ACTIVATION, TOPIC_MSK_STATE)
+                                     PARAMETER_VELOCITY_CUTOFF, TOPIC_ACTIVATION,
+                                     TOPIC_MSK_STATE)
 from emg_ankle_msgs.msg import AnkleTorque, MskState, MuscleActivation, MuscleState, ProsthesisState
 from vsem_driver.ros.interface import (STREAM_QOS, TOPIC_INTACT_JOINT_STATES,
                                        TOPIC_PROSTHESIS_STATE, TOPIC_TORQUE_COMMAND, ankle_sample)
@@ -102,7 +103,7 @@ class MskNode(Node):
         self.model = model_msk.MuscleModel(self.guard.params)
         self.health = Health(self, MSK_NODE)
         self._stale_log = LogThrottle()
-        self._velocity_filter = model_msk.VelocityLowPass(self.settings['velocity_cutoff'])
+        self._velocity_filter = model_msk.VelocityLowPass(self.settings[PARAMETER_VELOCITY_CUTOFF])
         # (stamp ns, angle rad, velocity rad/s, monotonic receipt time s)
         self._angles: collections.deque = collections.deque(maxlen=ANGLE_BUFFER)
         self._pending: collections.deque = collections.deque()
@@ -130,7 +131,7 @@ class MskNode(Node):
         values = {c.name: c.value for c in changes}
         if 'angle_source' in values:
             return 'angle_source cannot change at run time: restart the node'
-        for name in ('command_key_file', 'velocity_cutoff'):
+        for name in ('command_key_file', PARAMETER_VELOCITY_CUTOFF):
             if name in values:
                 return f'{name} cannot change at run time: restart the node'
         reason = self._check_node_parameters_values(values)
