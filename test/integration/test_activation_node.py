@@ -48,6 +48,7 @@ class Probe:
                                       self.activations.append, PROBE_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append,
                                       PROBE_QOS)
+        self.clients: dict[str, object] = {}
 
     def now(self):
         return self.node.get_clock().now().to_msg()
@@ -60,8 +61,15 @@ class Probe:
         self.graph.spin_for(0.5)  # the node's side of the discovery may lag ours
 
     def call(self, service_type, name: str, request):
-        """Call a service of the node; returns the future of the response."""
-        client = self.node.create_client(service_type, name)
+        """Call a service of the node; returns the future of the response.
+
+        One client per service, kept: a client is ready once it has discovered the server, but
+        the server may not have discovered the client's response reader yet. rmw_fastrtps then
+        waits at most 100 ms before it drops the answer, and under load a fresh client lost an
+        immediate refusal that way in a fresh-clone CI run."""
+        client = self.clients.get(name)
+        if client is None:
+            client = self.clients[name] = self.node.create_client(service_type, name)
         assert self.graph.spin_until(client.service_is_ready, timeout=20.0), f'no {name}'
         return client.call_async(request)
 
