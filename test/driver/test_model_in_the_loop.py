@@ -11,25 +11,26 @@ import math
 from pathlib import Path
 
 import pytest
-import yaml
 
 import wall_rig
 from emg_ankle_control import profiles
+from emg_ankle_control.cli.graph_check import declared_defaults
 from emg_ankle_control.model.parameters import load_yaml
-from emg_ankle_control.names import MSK_NODE
+from emg_ankle_control.names import MSK_NODE, PARAMETER_VELOCITY_CUTOFF
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 CONSISTENT_FIT = load_yaml(CONFIG / 'fitted_consistent_subject.yaml')
 
 
 def shipped_cutoff(profile: str) -> float:
-    document = yaml.safe_load((CONFIG / profile).read_text())
-    return document[MSK_NODE]['ros__parameters']['velocity_cutoff']
+    """The cutoff ``msk_node`` runs with in ``profile`` (its file over the node's defaults)."""
+    return profiles.effective_parameters(MSK_NODE, [CONFIG / profile],
+                                         declared_defaults(MSK_NODE))[PARAMETER_VELOCITY_CUTOFF]
 
 
 def test_unfiltered_the_muscles_damping_rings_the_worn_ankle():
-    """The mechanism: with the measured velocity (about 20 N*m*s/rad of damping at GAS 0.4)
-    the ankle does not come to rest."""
+    """The mechanism: on the measured velocity (eq. 10's damping: 34 and 11 N*m*s/rad at GAS
+    0.5, docs/closed_loop.md) the ankle does not come to rest."""
     approach = wall_rig.model_at_rest(CONSISTENT_FIT, 0.4, velocity_cutoff=0.0)
     assert math.degrees(approach.final_swing) > 2.0
 

@@ -1,7 +1,8 @@
 """The live graph, fed from a file, computes the same numbers as the offline tools.
 
 Real processes: ``emg_acquisition_node`` (file source) -> ``activation_node`` -> ``msk_node``
-(intact angle, stamp pairing, the velocity unfiltered as ``predict`` has it), started from their installed executables, over loopback DDS.
+(intact angle, stamp pairing, the velocity unfiltered as ``predict`` has it), started from their
+installed executables, over loopback DDS.
 The test records every message and compares it, message by message, with the batch pipeline of
 the model library (what ``predict`` runs) on the same file.
 """
