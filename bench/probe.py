@@ -74,7 +74,7 @@ class FrameRecorder:
         self._by_type: dict[type, _TimeSeries] = {}
         self._reader = BusReader(self.bus, self._on_frame, self.errors.append, name='recorder')
 
-    def _on_frame(self, message, lag) -> None:
+    def _on_frame(self, message, lag, received) -> None:
         # the server's stamp as it is, whatever the lag: the measurement's own clock
         t = message.timestamp + self._wall_to_monotonic if message.timestamp else time.monotonic()
         with self._lock:

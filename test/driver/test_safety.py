@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from vsem_driver.ros import interface
 from vsem_driver.device.safety.output import Mode
 from vsem_driver.device.safety.limits import SafetyLimits, SafetyLimitsError
-from vsem_driver.device.safety.supervisor import SafetySupervisor
+from vsem_driver.device.safety.supervisor import RESUME_FRESHNESS, SafetySupervisor
 
 LIMITS = SafetyLimits()
 TICK = 0.005   # the driver's default tick period
@@ -212,6 +212,34 @@ def test_device_stream_stall_rides_through_and_resumes_with_fresh_commands():
     t += TICK
     feed_device(supervisor, t)   # the device is back
     assert supervisor.on_command(t, 5.0, age=0.005).enable
+
+
+def test_a_reader_catching_up_after_a_stall_resumes_once_it_has_caught_up():
+    """After a stall the reader delivers the backlog: frames just under ``state_timeout`` old,
+    then over it again. The stall goes on until the newest frame is at most
+    ``RESUME_FRESHNESS`` of the timeout old: one stall, not one per frame of the backlog (a
+    driver paused 0.15 s on a loaded machine counted three and latched)."""
+    supervisor = enabled_supervisor()
+    t = run_commands(supervisor, 0.0, 0.2)
+    pause = 0.15
+    t += pause                                   # the driver's process was paused
+    supervisor.on_device_heartbeat(t, sent=t - pause)
+    assert_stalled(supervisor.on_command(t, 5.0, age=0.005))
+    timeout = LIMITS.state_timeout
+    resume_lag = RESUME_FRESHNESS * timeout
+    for lag in (0.99 * timeout, 1.1 * timeout, 0.95 * timeout, 1.01 * timeout,
+                1.01 * resume_lag):              # the backlog, read slowly
+        t += TICK
+        supervisor.on_device_heartbeat(t, sent=t - lag)
+        supervisor.on_device_state(t, 0.0, 0.0, sent=t - lag)
+        output = supervisor.on_command(t, 5.0, age=0.005)
+        assert output.safe_state and not output.enable and output.faults == 0, (lag, output)
+    t += TICK
+    supervisor.on_device_heartbeat(t, sent=t - 0.99 * resume_lag)
+    supervisor.on_device_state(t, 0.0, 0.0, sent=t - 0.99 * resume_lag)
+    resumed = supervisor.on_command(t, 5.0, age=0.005)
+    assert resumed.enable and resumed.faults == 0 and not resumed.stall
+    assert supervisor.stalls_total == 1 and supervisor.faults_latched_total == 0
 
 
 def test_stall_that_recurs_locks_out():

@@ -71,7 +71,7 @@ def test_killed_server_is_a_can_operation_error(server):
     process, url = server
     bus = open_bus('remote', url)
     errors = []
-    reader = BusReader(bus, on_frame=lambda message, lag: None, on_error=errors.append)
+    reader = BusReader(bus, on_frame=lambda message, lag, received: None, on_error=errors.append)
     process.send_signal(signal.SIGKILL)
     process.wait(5)
     deadline = time.monotonic() + 5

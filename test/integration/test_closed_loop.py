@@ -51,7 +51,7 @@ class TorqueFrames:
         self._bus = open_bus('remote', url)
         self._reader = BusReader(self._bus, self._on_frame, self.errors.append, name='monitor')
 
-    def _on_frame(self, message, lag) -> None:
+    def _on_frame(self, message, lag, received) -> None:
         try:
             frame = proto.decode(proto.Protocol(), message)
         except proto.ProtocolError:

@@ -127,10 +127,10 @@ class DeviceSession:
         """A CAN message from the bus: an error frame, a malformed or foreign frame (CAN fault)
         or a device frame (to the supervisor).
 
-        ``lag`` (s, from the frame's bus timestamp:
-        :func:`~vsem_driver.device.reader_timing.trusted_lag`) dates the state and heartbeat frames
-        at ``now - lag``, so that a reader that lags the bus does not make the device look fresher
-        than it is; None: at ``now``."""
+        ``lag`` (s: the frame's age at ``now`` by its bus timestamp,
+        :func:`~vsem_driver.device.reader_timing.trusted_lag` plus the time since the reader got
+        it) dates the state and heartbeat frames at ``now - lag``, so that a reader that lags the
+        bus does not make the device look fresher than it is; None: at ``now``."""
         supervisor = self.supervisor
         if message.is_error_frame:
             return self.apply(now, supervisor.on_can_error(now, error_frame_text(message)))

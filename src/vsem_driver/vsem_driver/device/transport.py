@@ -111,17 +111,21 @@ def open_bus(interface: str = 'socketcan', channel: str = 'can0', **kwargs) -> c
 
 
 class BusReader:
-    """A thread that receives frames from ``bus`` and hands each to ``on_frame(message, lag)``.
+    """A thread that receives frames from ``bus`` and hands each to ``on_frame(message, lag,
+    received)``.
 
-    ``lag`` is how long ago the frame was on the bus (s, by its bus timestamp:
-    :func:`~vsem_driver.device.reader_timing.trusted_lag`; None: untimed), computed once here; the
-    reader's ``lag`` collects it (:class:`~vsem_driver.device.reader_timing.FrameLag`).
+    ``lag`` is how long ago the frame was on the bus when the thread got it (s, by its bus
+    timestamp: :func:`~vsem_driver.device.reader_timing.trusted_lag`; None: untimed), computed
+    once here, and ``received`` is that moment on ``time.monotonic()``: the frame's age at a later
+    ``now`` is ``lag + now - received`` (the thread can be paused between the two). The
+    reader's ``lag`` collects the lags (:class:`~vsem_driver.device.reader_timing.FrameLag`).
     Unlike ``can.Notifier`` it stops at the first bus error (after calling ``on_error`` once):
     a closed or failed bus is reported, never spun on. Error frames (``is_error_frame``) are
     passed to ``on_frame`` like any frame; the caller decides what they mean.
     """
 
-    def __init__(self, bus: can.BusABC, on_frame: Callable[[can.Message, float | None], None],
+    def __init__(self, bus: can.BusABC,
+                 on_frame: Callable[[can.Message, float | None, float], None],
                  on_error: Callable[[Exception], None], name: str = 'can-reader'):
         self._bus = bus
         self._on_frame = on_frame
@@ -142,10 +146,10 @@ class BusReader:
                     self._on_error(error)
                 return
             if message is not None and not self._stop.is_set():
-                wall = time.time()
+                wall, received = time.time(), time.monotonic()
                 lag = trusted_lag(wall, message.timestamp)
                 self.lag.add(lag, wall)
-                self._on_frame(message, lag)
+                self._on_frame(message, lag, received)
 
     def stop(self, timeout: float = 2.0) -> None:
         """Stop the thread (returns within about ``READ_TIMEOUT_S``)."""

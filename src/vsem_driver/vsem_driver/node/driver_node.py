@@ -277,10 +277,11 @@ class VsemDriverNode(LifecycleNode):
             self._publish_diagnostics()
 
     # -- frames (reader thread) --------------------------------------------------------------
-    def _on_frame(self, message: can.Message, lag: float | None) -> None:
-        now = time.monotonic()   # the frame is dated by its bus timestamp: now - lag
+    def _on_frame(self, message: can.Message, lag: float | None, received: float) -> None:
+        now = time.monotonic()   # the frame is dated by its bus timestamp: its age at now
+        age = None if lag is None else lag + max(0.0, now - received)
         with self._lock:
-            report = self._session.on_frame(now, message, lag)
+            report = self._session.on_frame(now, message, age)
             self._report(report)
         if report.state_frame:
             self._publish_state()

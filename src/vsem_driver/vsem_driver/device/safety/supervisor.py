@@ -15,6 +15,12 @@ from .limits import SafetyLimits
 from .output import Mode, TorqueOutput
 from .range_envelope import STATE_PERIOD_S, RangeEnvelope
 
+#: A stall ends only once every stream is fresh with margin: its newest message is at most this
+#: fraction of its timeout old. A reader catching up on a backlog after a stall delivers frames
+#: just under the timeout, then over it again; resuming on those would switch the motor on and
+#: off within milliseconds, and count each as a new stall.
+RESUME_FRESHNESS = 0.5
+
 
 class SafetySupervisor:
     """The safety rules of docs/safety.md as a state machine driven by explicit time.
@@ -121,23 +127,24 @@ class SafetySupervisor:
                             self._text, torque_frame and enable,
                             self._stall[1] if self._stall else '')
 
-    def _silences(self, t: float) -> list[tuple[int, str, float]]:
-        """(fault bit, text, time of the last message) of each stream silent past its timeout."""
+    def _silences(self, t: float, fraction: float = 1.0) -> list[tuple[int, str, float]]:
+        """(fault bit, text, time of the last message) of each stream silent past ``fraction``
+        of its timeout."""
         limits = self.limits
         found = []
         if self.mode in (Mode.ACTIVE, Mode.STALLED) and self._command_t is not None and \
-                t - self._command_t > limits.command_timeout:
+                t - self._command_t > fraction * limits.command_timeout:
             found.append((FAULT_WATCHDOG,
                           f'no torque command for {1e3 * (t - self._command_t):.0f} ms '
                           f'(command_timeout = {1e3 * limits.command_timeout:g} ms)',
                           self._command_t))
         if self._heartbeat_t is not None and \
-                t - self._heartbeat_t > limits.device_heartbeat_timeout:
+                t - self._heartbeat_t > fraction * limits.device_heartbeat_timeout:
             found.append((FAULT_HEARTBEAT,
                           f'no device heartbeat for {1e3 * (t - self._heartbeat_t):.0f} ms '
                           f'(device_heartbeat_timeout = '
                           f'{1e3 * limits.device_heartbeat_timeout:g} ms)', self._heartbeat_t))
-        if self._state_t is not None and t - self._state_t > limits.state_timeout:
+        if self._state_t is not None and t - self._state_t > fraction * limits.state_timeout:
             found.append((FAULT_STALE_STATE,
                           f'no device state frame for {1e3 * (t - self._state_t):.0f} ms '
                           f'(state_timeout = {1e3 * limits.state_timeout:g} ms)', self._state_t))
@@ -211,7 +218,8 @@ class SafetySupervisor:
         Invalid commands (NaN, inf, ``|torque| > command_limit``) are rejected and latched.
         A valid command in mode ``ARMED`` enables the motor (mode ``ACTIVE``); in ``STALLED``
         it resumes (the motor enabled again, the torque ramping from zero) when the device
-        streams are fresh and the command is at most ``resume_command_age`` old (an older one
+        streams are fresh with margin (the newest frame of each at most ``RESUME_FRESHNESS`` of
+        its timeout old) and the command is at most ``resume_command_age`` old (an older one
         is dropped: it was queued during the stall). In ``ACTIVE`` the returned
         ``torque_to_send`` is the command saturated to ``+-max_torque``, rate limited from the
         previous sent torque and held inside the envelope of the range of motion: one torque
@@ -230,8 +238,8 @@ class SafetySupervisor:
             return self._output()
         self._command_t = t
         self._command = float(torque)
-        if self.mode is Mode.STALLED and self._faults == 0 and not self._silences(t) \
-                and not self._device_deaf():
+        if self.mode is Mode.STALLED and self._faults == 0 \
+                and not self._silences(t, RESUME_FRESHNESS) and not self._device_deaf():
             self.mode = Mode.ARMED   # resumes below, from zero torque
             self._stall = None
         if self.mode is Mode.ARMED and self._faults == 0:
