@@ -315,7 +315,9 @@ def test_corrupt_frames(vsem):
     t_fault = min(t for t, f in vsem.recorder.decoded() if isinstance(f, proto.ProtocolError))
     assert_safe_state_within_watchdog(vsem, t_fault, interface.FAULT_CAN)
     assert vsem.last_state().fault_text.startswith('malformed frame')
-    vsem.spin(0.3)      # past state_timeout: corrupt state frames are no state frames either
+    # corrupt state frames are no state frames either: with the motor off, missing for longer
+    # than ride_through_max_stall latches their bit
+    vsem.spin(LIMITS.ride_through_max_stall + 0.3)
     state = vsem.last_state()
     assert state.driver_fault_bits & interface.FAULT_STALE_STATE, state.driver_fault_bits
     assert state.fault_text.startswith('malformed frame'), state.fault_text   # first out

@@ -332,6 +332,41 @@ def test_no_watchdog_while_armed_or_disabled():
         assert supervisor.tick(0.5 + k * TICK).faults == 0
 
 
+@pytest.mark.parametrize('disarm', [False, True], ids=['armed', 'disabled'])
+def test_a_device_silent_while_the_motor_is_off_latches_only_once_gone(disarm):
+    """With the motor off a gap in the device's frames stops nothing: enabling waits for the
+    streams (a command while ARMED is held, an enable request is refused), and only a device
+    silent for longer than ``ride_through_max_stall`` latches."""
+    supervisor = SafetySupervisor(LIMITS, 0.0)
+    feed_device(supervisor, 0.0)
+    assert supervisor.request_enable(0.0)[0]
+    if disarm:
+        supervisor.request_disable(0.0)
+    gap = 1.5 * LIMITS.state_timeout
+    supervisor.on_device_heartbeat(gap)          # heartbeats go on, state frames do not
+    output = supervisor.on_command(gap, 5.0, age=0.005)
+    assert output.faults == 0 and not output.enable and not output.torque_frame, output
+    granted, reason = supervisor.request_enable(gap)
+    assert not granted and 'state frames lost' in reason
+    t = gap + TICK
+    feed_device(supervisor, t)                   # back: the gap left nothing latched
+    granted, reason = supervisor.request_enable(t)
+    assert granted, reason
+    output = supervisor.on_command(t, 5.0, age=0.005)
+    assert output.enable and output.torque_frame and output.faults == 0
+    assert supervisor.stalls_total == 0 and supervisor.faults_latched_total == 0
+    # a device gone for longer than ride_through_max_stall latches, motor off or not
+    supervisor.request_disable(t)
+    last = t
+    while t - last <= LIMITS.ride_through_max_stall:
+        t += TICK
+        supervisor.on_device_heartbeat(t)
+        output = supervisor.tick(t)
+    assert_safe(output, interface.FAULT_STALE_STATE)
+    assert 'longer than ride_through_max_stall' in output.text
+    assert t - last <= LIMITS.ride_through_max_stall + 2 * TICK
+
+
 @pytest.mark.parametrize('angle', [LIMITS.max_ankle_angle + 1e-3, LIMITS.min_ankle_angle - 1e-3])
 def test_range_of_motion(angle):
     supervisor = enabled_supervisor()
@@ -561,8 +596,9 @@ def test_can_error_recovers_only_on_request():
 
 
 def test_fault_text_names_the_first_fault_then_the_ones_that_followed():
-    """Corrupt state frames latch the CAN fault; the state timeout that follows 100 ms later
-    adds its bit, but the text still starts with the cause (first out), whenever it is read."""
+    """Corrupt state frames latch the CAN fault; the state frames missing past
+    ``ride_through_max_stall`` add their bit, but the text still starts with the cause (first
+    out), whenever it is read."""
     supervisor = enabled_supervisor()
     supervisor.on_command(0.001, 5.0)
     output = supervisor.on_can_error(0.002, 'malformed frame: state frame one byte short')
@@ -572,7 +608,7 @@ def test_fault_text_names_the_first_fault_then_the_ones_that_followed():
         t += TICK
         supervisor.on_device_heartbeat(t)
         output = supervisor.tick(t)
-        assert t < 1.0, 'the state timeout never latched'
+        assert t < LIMITS.ride_through_max_stall + 0.1, 'the state timeout never latched'
     assert output.faults == interface.FAULT_CAN | interface.FAULT_STALE_STATE
     assert output.text.startswith('malformed frame: state frame one byte short; then no device '
                                   'state frame for ')

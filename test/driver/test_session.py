@@ -184,6 +184,7 @@ def test_a_frame_is_dated_by_its_bus_timestamp_when_the_wall_clock_is_given(pair
     sent 80 ms before ``now``; with ``state_timeout`` 100 ms the device is silent 20 ms later."""
     session, device = pair
     enabled(session, device)
+    assert session.command(0.01, 1.0, 0.005).torque_frame_sent   # ACTIVE
     t = 0.05
     session.on_frame(t, device.message(proto.DeviceHeartbeat))
     session.on_frame(t, device.message(proto.DeviceState, 0.0, 0.0), lag=0.08)

@@ -166,9 +166,13 @@ class SafetySupervisor:
                                              f'{1e3 * (t - self._stall[2]):.0f} ms: '
                                              f'longer than ride_through_max_stall = '
                                              f'{limits.ride_through_max_stall:g} s, latched')
-        else:   # DISABLED, ARMED: a silent device latches (enable is refused while it lasts)
-            for bit, text, _ in silences:
-                self._latch(bit, text)
+        else:   # DISABLED, ARMED: the motor is off. Enabling waits while a stream is silent
+            # (request_enable refuses, a command in ARMED is held); a device silent for longer
+            # than ride_through_max_stall is gone, and latches
+            for bit, text, last in silences:
+                if t - last > limits.ride_through_max_stall:
+                    self._latch(bit, f'{text}: longer than ride_through_max_stall = '
+                                     f'{limits.ride_through_max_stall:g} s, latched')
 
     def _device_deaf(self) -> bool:
         """Riding through a motor-off stall while the device still reports its host-heartbeat
@@ -216,11 +220,11 @@ class SafetySupervisor:
         header stamp is, s (None: unknown).
 
         Invalid commands (NaN, inf, ``|torque| > command_limit``) are rejected and latched.
-        A valid command in mode ``ARMED`` enables the motor (mode ``ACTIVE``); in ``STALLED``
-        it resumes (the motor enabled again, the torque ramping from zero) when the device
+        A valid command in mode ``ARMED`` enables the motor (mode ``ACTIVE``) once the device
         streams are fresh with margin (the newest frame of each at most ``RESUME_FRESHNESS`` of
-        its timeout old) and the command is at most ``resume_command_age`` old (an older one
-        is dropped: it was queued during the stall). In ``ACTIVE`` the returned
+        its timeout old; until then it is held). In ``STALLED`` it resumes (the motor enabled
+        again, the torque ramping from zero) on the same condition, when the command is at most
+        ``resume_command_age`` old (an older one is dropped: it was queued during the stall). In ``ACTIVE`` the returned
         ``torque_to_send`` is the command saturated to ``+-max_torque``, rate limited from the
         previous sent torque and held inside the envelope of the range of motion: one torque
         frame per fresh command.
@@ -242,7 +246,8 @@ class SafetySupervisor:
                 and not self._silences(t, RESUME_FRESHNESS) and not self._device_deaf():
             self.mode = Mode.ARMED   # resumes below, from zero torque
             self._stall = None
-        if self.mode is Mode.ARMED and self._faults == 0:
+        if self.mode is Mode.ARMED and self._faults == 0 \
+                and not self._silences(t, RESUME_FRESHNESS):
             self.mode = Mode.ACTIVE
             self._active_t = t
             self._motor_confirmed = False
