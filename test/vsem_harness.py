@@ -100,13 +100,17 @@ class Vsem:
         assert 'riding through' not in log and 'safe state:' not in log, self.logs()
 
     def evidence(self, since: float) -> str:
-        """What happened since ``since``: frame counts, commands published, last state, logs."""
+        """What happened since ``since``: frame counts, commands published (and the longest gap
+        between two: a stall of this process's own stream), last state, logs."""
         counts = {}
         for _, frame in self.recorder.decoded(since):
             counts[type(frame).__name__] = counts.get(type(frame).__name__, 0) + 1
-        published = sum(1 for t, _ in self.published if t >= since)
+        times = [t for t, _ in self.published if t >= since]
+        gaps = [(b - a, a) for a, b in zip(times, times[1:])]
+        longest = (f' (longest gap between two: {1e3 * max(gaps)[0]:.0f} ms, '
+                   f'{max(gaps)[1] - since:.2f} s in)' if gaps else '')
         state = self.last_state() if self.states else None
-        return (f'frames {counts}, commands published {published}, last state {state}\n'
+        return (f'frames {counts}, commands published {len(times)}{longest}, last state {state}\n'
                 + self.logs())
 
     def logs(self) -> str:
