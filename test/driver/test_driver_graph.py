@@ -248,6 +248,9 @@ def test_the_wall_holds_max_torque_toward_each_limit(vsem_factory, worn, toward)
         vsem.publish_intact(0.0, 0.0, 0.0)
     start = enable_and_stream(vsem, lambda t: toward * LIMITS.max_torque if t >= 0.2 else 0.0,
                               seconds=10.0)
+    # the stream is pumped by the spin loop: it ends here, and the driver's watchdog rides
+    # through command_timeout later (past ``end``) while this test reads what was recorded
+    end = vsem.stop_stream()
     states = vsem.recorder.of(proto.DeviceState, start)
     angles = np.array([f.angle for _, f in states])
     limit = LIMITS.max_ankle_angle if toward > 0 else LIMITS.min_ankle_angle
@@ -256,10 +259,10 @@ def test_the_wall_holds_max_torque_toward_each_limit(vsem_factory, worn, toward)
           f'({abs(limit - nearest):.3f} rad left), final {angles[-1]:+.3f} rad')
     assert abs(nearest) < abs(limit), vsem.evidence(start)
     enabled = min(t for t, f in vsem.recorder.of(proto.EnableCommand, start) if f.enable)
-    assert not [t for t, f in vsem.recorder.of(proto.EnableCommand, enabled) if not f.enable], \
-        vsem.evidence(start)
-    assert vsem.last_state().driver_fault_bits == 0, vsem.last_state().fault_text
-    assert vsem.last_state().enabled
+    assert not [t for t, f in vsem.recorder.of(proto.EnableCommand, enabled)
+                if not f.enable and t <= end], vsem.evidence(start)
+    last = [s for t, s in vsem.states if t <= end][-1]
+    assert last.driver_fault_bits == 0 and last.enabled, last
     assert_torque_frames_within_limits(vsem)
 
 
