@@ -7,15 +7,19 @@ import signal
 import socket
 import struct
 import subprocess
+import threading
 import time
 
 import can
 import pytest
+from can.interfaces import virtual
 
 from emg_ankle_control import processes
 from rosgraph import executable
 from vsem_driver.device.transport import BusReader, TransportError, open_bus
+from vsem_driver.sim import loopback_server
 from vsem_driver.sim.loopback_server import main as server_main
+from vsem_driver.sim.loopback_server import make_server
 
 
 @contextlib.contextmanager
@@ -108,6 +112,45 @@ def test_a_client_that_vanishes_is_no_traceback_and_the_bus_goes_on(server):
     _, err = process.communicate(timeout=10)
     assert process.returncode == 0, err
     assert 'Traceback' not in err and 'Exception occurred' not in err, err
+
+
+def test_a_client_that_vanishes_leaves_nothing_on_the_shared_channel(monkeypatch):
+    """A reset connection's bus leaves the shared virtual channel and the server forgets it: no
+    frame is queued for a client that is gone (python-can-remote alone kept both, and the server
+    grew by 18 MB over 40 killed clients in 10 s beside a 500 Hz sender)."""
+    # as in the server's process: a relay thread whose client has gone ends with a log line
+    monkeypatch.setattr(threading, 'excepthook', loopback_server.client_gone_in_thread)
+    channel = 'vanishing_clients'
+    server = make_server(0, channel=channel)
+    threading.Thread(target=server.serve_forever, kwargs={'poll_interval': 0.05},
+                     daemon=True).start()
+    url = 'ws://127.0.0.1:%d/' % server.server_address[1]
+    sender, receiver = open_bus('remote', url), open_bus('remote', url)
+    try:
+        for _ in range(5):
+            vanishing = open_bus('remote', url)
+            vanishing.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER,
+                                        struct.pack('ii', 1, 0))
+            vanishing.socket.close()   # with linger 0: a reset, no websocket close
+        deadline = time.monotonic() + 10
+        k = 0
+        while time.monotonic() < deadline and (len(server.clients) > 2
+                                               or len(virtual.channels[channel]) > 2):
+            sender.send(can.Message(arbitration_id=0x110, data=[k % 256], is_extended_id=False))
+            k += 1
+            time.sleep(0.002)   # the relay to a vanished client fails on a frame
+        assert len(server.clients) == 2, server.clients
+        assert len(virtual.channels[channel]) == 2   # the sender's and the receiver's queues
+        sender.send(can.Message(arbitration_id=0x110, data=[7], is_extended_id=False))
+        message = None
+        while message is None or list(message.data) != [7]:
+            message = receiver.recv(5.0)
+            assert message is not None
+    finally:
+        sender.shutdown()
+        receiver.shutdown()
+        server.shutdown()
+        server.server_close()
 
 
 def test_server_stops_on_sigint_when_started_with_it_ignored(child_processes):
