@@ -40,6 +40,13 @@ def running_server(**popen_args):
         process.wait(5)
 
 
+def vanish(bus) -> None:
+    """End a client's connection as a killed process does: a reset (linger 0), no websocket
+    close."""
+    bus.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack('ii', 1, 0))
+    bus.socket.close()
+
+
 @pytest.fixture
 def server(child_processes):
     with running_server() as process_and_url:
@@ -96,9 +103,7 @@ def test_a_client_that_vanishes_is_no_traceback_and_the_bus_goes_on(server):
     relays to it) leave the server serving the others, and its stderr without a traceback."""
     process, url = server
     for _ in range(3):
-        vanishing = open_bus('remote', url)
-        vanishing.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack('ii', 1, 0))
-        vanishing.socket.close()   # with linger 0: a reset, no websocket close
+        vanish(open_bus('remote', url))
     sender, receiver = open_bus('remote', url), open_bus('remote', url)
     try:
         sender.send(can.Message(arbitration_id=0x110, data=[7], is_extended_id=False))
@@ -128,10 +133,7 @@ def test_a_client_that_vanishes_leaves_nothing_on_the_shared_channel(monkeypatch
     sender, receiver = open_bus('remote', url), open_bus('remote', url)
     try:
         for _ in range(5):
-            vanishing = open_bus('remote', url)
-            vanishing.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER,
-                                        struct.pack('ii', 1, 0))
-            vanishing.socket.close()   # with linger 0: a reset, no websocket close
+            vanish(open_bus('remote', url))
         deadline = time.monotonic() + 10
         k = 0
         while time.monotonic() < deadline and (len(server.clients) > 2

@@ -47,8 +47,9 @@ class LoopbackServer(RemoteServer):
     dies before it shuts the connection's bus down, and the connection stays in the server's
     list of clients. Its virtual bus then stays on the shared channel, and every frame sent
     afterwards is queued for it, never read: the server grew by 18 MB over 40 killed clients
-    in 10 s beside one 500 Hz sender, by 0.2 MB with this clean-up. :meth:`shutdown_request`, which ``socketserver`` calls once a connection has ended however it
-    ended, shuts the bus down and forgets the connection.
+    in 10 s beside one 500 Hz sender, by 0.2 MB with this clean-up. :meth:`shutdown_request`,
+    which ``socketserver`` calls once a connection has ended however it ended, shuts the bus
+    down and forgets the connection.
     """
 
     def shutdown_request(self, request):

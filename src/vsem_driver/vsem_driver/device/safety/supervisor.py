@@ -156,23 +156,19 @@ class SafetySupervisor:
         silences = self._silences(t)
         if self.mode is Mode.ACTIVE and silences:
             self._begin_stall(t, silences[0][0], silences[0][1])
-        elif self.mode is Mode.STALLED:
-            for bit, text, last in silences:
-                if t - last > limits.ride_through_max_stall:
-                    self._latch(bit, f'{text}: longer than ride_through_max_stall = '
-                                     f'{limits.ride_through_max_stall:g} s, latched')
-            if self._device_deaf() and t - self._stall[2] > limits.ride_through_max_stall:
-                self._latch(FAULT_MOTOR_OFF, f'the device reports a host heartbeat timeout for '
-                                             f'{1e3 * (t - self._stall[2]):.0f} ms: '
-                                             f'longer than ride_through_max_stall = '
-                                             f'{limits.ride_through_max_stall:g} s, latched')
-        else:   # DISABLED, ARMED: the motor is off. Enabling waits while a stream is silent
-            # (request_enable refuses, a command in ARMED is held); a device silent for longer
-            # than ride_through_max_stall is gone, and latches
-            for bit, text, last in silences:
-                if t - last > limits.ride_through_max_stall:
-                    self._latch(bit, f'{text}: longer than ride_through_max_stall = '
-                                     f'{limits.ride_through_max_stall:g} s, latched')
+            return
+        # STALLED, or the motor off (DISABLED, ARMED: enabling waits while a stream is silent,
+        # request_enable refuses and a command in ARMED is held): a stream silent for longer
+        # than ride_through_max_stall is gone, and latches
+        for bit, text, last in silences:
+            if t - last > limits.ride_through_max_stall:
+                self._latch(bit, f'{text}: longer than ride_through_max_stall = '
+                                 f'{limits.ride_through_max_stall:g} s, latched')
+        if self._device_deaf() and t - self._stall[2] > limits.ride_through_max_stall:
+            self._latch(FAULT_MOTOR_OFF, f'the device reports a host heartbeat timeout for '
+                                         f'{1e3 * (t - self._stall[2]):.0f} ms: '
+                                         f'longer than ride_through_max_stall = '
+                                         f'{limits.ride_through_max_stall:g} s, latched')
 
     def _device_deaf(self) -> bool:
         """Riding through a motor-off stall while the device still reports its host-heartbeat
@@ -224,10 +220,10 @@ class SafetySupervisor:
         streams are fresh with margin (the newest frame of each at most ``RESUME_FRESHNESS`` of
         its timeout old; until then it is held). In ``STALLED`` it resumes (the motor enabled
         again, the torque ramping from zero) on the same condition, when the command is at most
-        ``resume_command_age`` old (an older one is dropped: it was queued during the stall). In ``ACTIVE`` the returned
-        ``torque_to_send`` is the command saturated to ``+-max_torque``, rate limited from the
-        previous sent torque and held inside the envelope of the range of motion: one torque
-        frame per fresh command.
+        ``resume_command_age`` old (an older one is dropped: it was queued during the stall). In
+        ``ACTIVE`` the returned ``torque_to_send`` is the command saturated to
+        ``+-max_torque``, rate limited from the previous sent torque and held inside the envelope
+        of the range of motion: one torque frame per fresh command.
         """
         limits = self.limits
         if not (isinstance(torque, (int, float)) and math.isfinite(torque)
@@ -242,12 +238,11 @@ class SafetySupervisor:
             return self._output()
         self._command_t = t
         self._command = float(torque)
-        if self.mode is Mode.STALLED and self._faults == 0 \
-                and not self._silences(t, RESUME_FRESHNESS) and not self._device_deaf():
+        fresh = not self._silences(t, RESUME_FRESHNESS)
+        if self.mode is Mode.STALLED and self._faults == 0 and fresh and not self._device_deaf():
             self.mode = Mode.ARMED   # resumes below, from zero torque
             self._stall = None
-        if self.mode is Mode.ARMED and self._faults == 0 \
-                and not self._silences(t, RESUME_FRESHNESS):
+        if self.mode is Mode.ARMED and self._faults == 0 and fresh:
             self.mode = Mode.ACTIVE
             self._active_t = t
             self._motor_confirmed = False
